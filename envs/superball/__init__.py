@@ -1,0 +1,5 @@
+"""The SUPERball six-bar tensegrity robot."""
+
+from envs.superball.params import HEAVY, NORMAL, ROBOTS, SuperBallParams
+
+__all__ = ["SuperBallParams", "NORMAL", "HEAVY", "ROBOTS"]

@@ -1,0 +1,87 @@
+"""Physical parameters of SUPERball, in SI units, with the source of every value.
+
+This is the one place where the robot's physics constants live.  Sources:
+
+* NTRT: the NASA Tensegrity Robotics Toolkit model the paper trained in
+  (branch ``gps_superball``, ``T6Model``).
+* HW: the SUPERball hardware (kinematics code, J. Bruce's dissertation).
+
+Where the sources disagree we follow NTRT, because the paper's simulated results
+(Table I) were obtained with it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SuperBallParams:
+    """Parameters of one SUPERball robot. Frozen: build variants with :meth:`replace`."""
+
+    # --- rods -------------------------------------------------------------------
+    rod_length: float = 1.74  # m, NTRT (HW: 1.67-1.7 m)
+    rod_radius: float = 0.035  # m, NTRT
+    rod_density: float = 386.0  # kg/m^3, NTRT: solid cylinder of rod_length x rod_radius
+    rod_friction: float = 0.99  # NTRT
+    ground_friction: float = 0.5  # NTRT, "effectively 0.5"
+    rolling_friction: float = 0.0  # NTRT, approximately zero
+    restitution: float = 0.0  # NTRT
+
+    # --- cables -----------------------------------------------------------------
+    passive_stiffness: float = 998.25  # N/m, NTRT (HW 998)
+    actuated_stiffness: float = 3152.36  # N/m, NTRT (HW 2850-3150)
+    cable_damping: float = 200.0  # N*s/m, NTRT; damping force clipped to the spring force
+    passive_rest_length: float = 0.99  # m, HW kinematics code
+
+    # --- motors (spool model: rest = spool_rest_length - spool_radius_per_rad * theta) ---
+    spool_rest_length: float = 0.95  # m at theta = 0, NTRT
+    spool_length_per_rad: float = 0.009  # m/rad, NTRT (9 mm spool)
+    motor_min_angle: float = 7.5  # rad, the paper's agent clamp (NTRT allowed 0)
+    motor_max_angle: float = 40.0  # rad, the paper's agent clamp (NTRT allowed 45)
+    cable_speed: float = 0.2  # m/s of rest-length change, NTRT (HW ~0.26)
+    tension_cap: float = 400.0  # N, NTRT: a motor stops reeling in above this tension
+
+    # --- safety (Section IV.A) ----------------------------------------------------
+    safe_tension_limit: float = 250.0  # N, HW safety limit used for the safe-action set
+
+    @property
+    def rod_mass(self) -> float:
+        """kg; NTRT's solid cylinder, about 2.59 kg."""
+        return self.rod_density * math.pi * self.rod_radius**2 * self.rod_length
+
+    @property
+    def motor_speed(self) -> float:
+        """rad/s of spool rotation that gives :attr:`cable_speed`."""
+        return self.cable_speed / self.spool_length_per_rad
+
+    @property
+    def min_rest_length(self) -> float:
+        """Shortest actuated rest length the agent may command (m)."""
+        return self.angle_to_rest_length(self.motor_max_angle)
+
+    @property
+    def max_rest_length(self) -> float:
+        """Longest actuated rest length the agent may command (m)."""
+        return self.angle_to_rest_length(self.motor_min_angle)
+
+    def angle_to_rest_length(self, theta):  # float or ndarray, rad -> m
+        return self.spool_rest_length - self.spool_length_per_rad * theta
+
+    def rest_length_to_angle(self, rest_length):  # float or ndarray, m -> rad
+        return (self.spool_rest_length - rest_length) / self.spool_length_per_rad
+
+    def replace(self, **changes) -> SuperBallParams:
+        return dataclasses.replace(self, **changes)
+
+
+#: The training robot.
+NORMAL = SuperBallParams()
+
+#: Table I "heavy robot": heavier rods and slower motors.  The paper gives no figures;
+#: we double the rod mass and halve the cable speed (both parameters).
+HEAVY = NORMAL.replace(rod_density=2.0 * NORMAL.rod_density, cable_speed=0.5 * NORMAL.cable_speed)
+
+ROBOTS: dict[str, SuperBallParams] = {"normal": NORMAL, "heavy": HEAVY}
