@@ -62,3 +62,17 @@ def test_params_units_and_variants():
     rest = NORMAL.angle_to_rest_length(theta)
     np.testing.assert_allclose(NORMAL.rest_length_to_angle(rest), theta)
     assert HEAVY.rod_mass > NORMAL.rod_mass and HEAVY.cable_speed < NORMAL.cable_speed
+
+
+def test_action_mapping_round_trip_and_direction():
+    from envs.superball.actions import (
+        action_to_motor_angles,
+        action_to_rest_lengths,
+        motor_angles_to_action,
+    )
+
+    a = np.linspace(-1, 1, 12)
+    np.testing.assert_allclose(motor_angles_to_action(action_to_motor_angles(a, NORMAL), NORMAL), a)
+    rest = action_to_rest_lengths(np.array([-1.0, 1.0]), NORMAL)
+    assert rest[0] == pytest.approx(NORMAL.max_rest_length)
+    assert rest[1] == pytest.approx(NORMAL.min_rest_length)
