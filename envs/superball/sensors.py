@@ -1,0 +1,262 @@
+"""SUPERball's onboard sensors as pure functions of the rod-end kinematics (paper, Sec. V.A).
+
+Each end cap carries a motor and an IMU.  Two observations are built from them:
+
+* ``"full"`` (36-D): the 12 motor positions, then for each rod its elevation and rotation
+  angles and their rates (what the end caps' accelerometers and magnetometers give).
+* ``"limited"`` (12-D): each end cap's accelerometer reading along its rod's axis.
+
+A third, privileged observation ``"state"`` is the 96-D simulator state of
+:mod:`envs.superball.state`.
+
+Conventions
+-----------
+* A rod's axis points from its end 0 to its end 1 (:data:`geometry.RODS`).  Its *elevation*
+  is the axis's angle above the horizontal plane, in [-pi/2, pi/2]; its *rotation* is the
+  axis's azimuth about the world's vertical, measured from +x (the heading) towards +y, in
+  [-pi, pi] (what a magnetometer gives, up to a fixed offset).
+* Accelerometers measure specific force, ``f = a - g`` (``g`` the gravity vector, pointing
+  down), along the end cap's *outward* rod axis (from the rod's centre towards the cap; the
+  two caps of a rod are mirror images, so their axes are opposite).  A rod at rest standing
+  vertically therefore reads ``+|g|`` at its upper cap and ``-|g|`` at its lower cap.  The
+  acceleration ``a`` the env passes in is the mean over the last control period (a box
+  filter matched to the 10 Hz sampling), so contact impulses do not alias into the reading.
+* Every sensor has a measuring range (:func:`observation_bounds`); readings saturate there,
+  and the noise model scales with it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from envs.superball.geometry import N_ACTUATED, N_NODES, N_RODS, RODS, node_to_rod
+from envs.superball.params import SuperBallParams
+from envs.superball.state import MOTOR_POS, MOTOR_VEL, NODE_POS, NODE_VEL, STATE_DIM
+
+# --- sensor ranges (one place, with units) -------------------------------------------------
+#: m/s^2, standard gravity; accelerometer readings are in m/s^2.
+STANDARD_GRAVITY = 9.80665
+#: m/s^2, accelerometer full scale (+-4 g, an MPU-class IMU setting that leaves headroom for
+#: the 200 % gravity scenario).
+ACCEL_RANGE = 4.0 * STANDARD_GRAVITY
+#: rad/s, full scale of the rod-angle rates (+-250 deg/s, the smallest MPU gyro range).
+ANGLE_RATE_RANGE = math.radians(250.0)
+#: m, range of a node's position relative to the centre of mass in the 96-D state
+#: (as a multiple of the rod length; the nominal shape reaches 0.56 L).
+STATE_POSITION_RANGE_PER_ROD_LENGTH = 1.0
+#: m/s, range of a node's velocity in the 96-D state.
+STATE_VELOCITY_RANGE = 5.0
+#: Margin on the motor speed for the motor-velocity range of the 96-D state.
+MOTOR_SPEED_MARGIN = 1.05
+
+OBSERVATION_MODES = ("full", "limited", "state")
+
+# --- layout of the full observation ---------------------------------------------------------
+FULL_MOTOR_POS = slice(0, N_ACTUATED)
+FULL_ELEVATION = slice(N_ACTUATED, N_ACTUATED + N_RODS)
+FULL_ROTATION = slice(N_ACTUATED + N_RODS, N_ACTUATED + 2 * N_RODS)
+FULL_ELEVATION_RATE = slice(N_ACTUATED + 2 * N_RODS, N_ACTUATED + 3 * N_RODS)
+FULL_ROTATION_RATE = slice(N_ACTUATED + 3 * N_RODS, N_ACTUATED + 4 * N_RODS)
+FULL_DIM = N_ACTUATED + 4 * N_RODS  # 36
+LIMITED_DIM = N_NODES  # 12
+
+OBSERVATION_DIMS = {"full": FULL_DIM, "limited": LIMITED_DIM, "state": STATE_DIM}
+
+_NODE_ROD, _NODE_END = node_to_rod()
+#: +1 where the node is its rod's end 1, -1 where it is end 0: the outward axis sign.
+_OUTWARD_SIGN = np.where(_NODE_END == 1, 1.0, -1.0)
+_TINY = 1e-12
+
+
+def check_observation_mode(mode: str) -> str:
+    """Return ``mode`` if it names an observation mode, else raise a ValueError."""
+    if mode not in OBSERVATION_MODES:
+        raise ValueError(
+            f"unknown observation_mode {mode!r}; valid modes: {', '.join(OBSERVATION_MODES)}"
+        )
+    return mode
+
+
+def rod_axes(node_pos: np.ndarray) -> np.ndarray:
+    """Unit axes (6, 3) of the rods, from end 0 to end 1, for node positions (12, 3)."""
+    d = node_pos[RODS[:, 1]] - node_pos[RODS[:, 0]]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def end_cap_axes(node_pos: np.ndarray) -> np.ndarray:
+    """Outward unit axes (12, 3): for each end cap, from its rod's centre towards the cap."""
+    return rod_axes(node_pos)[_NODE_ROD] * _OUTWARD_SIGN[:, None]
+
+
+def accelerometers(node_pos: np.ndarray, node_acc: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+    """End-cap accelerometer readings (12,) in m/s^2 along each cap's outward rod axis.
+
+    Specific-force model: ``(a_i - g) . u_i`` for node accelerations ``a`` (12, 3), the
+    world's gravity vector ``g`` (3,) and the outward axes ``u`` of :func:`end_cap_axes`.
+    """
+    f = np.asarray(node_acc, dtype=np.float64) - np.asarray(gravity, dtype=np.float64)
+    return np.einsum("ij,ij->i", f, end_cap_axes(node_pos))
+
+
+def rod_angles(
+    node_pos: np.ndarray, node_vel: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Elevation, rotation (azimuth) and their rates (each (6,), rad and rad/s) of the rods.
+
+    The axis rate is ``du/dt = (dv - (dv . u) u) / |d|`` with ``d`` the end-0-to-end-1
+    vector and ``dv`` its rate; the angle rates follow from differentiating
+    ``asin(u_z)`` and ``atan2(u_y, u_x)``.  At a vertical rod the azimuth rate is singular
+    (a real magnetometer heading is too); it is floored and saturates at the sensor range.
+    """
+    d = node_pos[RODS[:, 1]] - node_pos[RODS[:, 0]]
+    dv = node_vel[RODS[:, 1]] - node_vel[RODS[:, 0]]
+    length = np.linalg.norm(d, axis=1)
+    u = d / length[:, None]
+    du = (dv - np.einsum("ij,ij->i", dv, u)[:, None] * u) / length[:, None]
+    horizontal_sq = u[:, 0] ** 2 + u[:, 1] ** 2
+    horizontal = np.sqrt(horizontal_sq)
+    elevation = np.arctan2(u[:, 2], horizontal)
+    rotation = np.arctan2(u[:, 1], u[:, 0])
+    # d/dt asin(u_z) = du_z / cos(elevation), and cos(elevation) = |u_xy|.
+    elevation_rate = du[:, 2] / np.maximum(horizontal, _TINY)
+    rotation_rate = (u[:, 0] * du[:, 1] - u[:, 1] * du[:, 0]) / np.maximum(horizontal_sq, _TINY)
+    return elevation, rotation, elevation_rate, rotation_rate
+
+
+def full_observation(
+    motor_pos: np.ndarray, node_pos: np.ndarray, node_vel: np.ndarray
+) -> np.ndarray:
+    """The clean 36-D full observation (layout: the ``FULL_*`` slices of this module)."""
+    obs = np.empty(FULL_DIM)
+    obs[FULL_MOTOR_POS] = motor_pos
+    (
+        obs[FULL_ELEVATION],
+        obs[FULL_ROTATION],
+        obs[FULL_ELEVATION_RATE],
+        obs[FULL_ROTATION_RATE],
+    ) = rod_angles(node_pos, node_vel)
+    return obs
+
+
+def limited_observation(
+    node_pos: np.ndarray, node_acc: np.ndarray, gravity: np.ndarray
+) -> np.ndarray:
+    """The clean 12-D limited observation: the accelerometers of :func:`accelerometers`."""
+    return accelerometers(node_pos, node_acc, gravity)
+
+
+def motor_position_range(params: SuperBallParams) -> tuple[float, float]:
+    """Measuring range (rad) of a motor's position: zero angle up to the commandable maximum.
+
+    Zero (the longest, 0.95 m rest length) is included because the motors start from
+    wherever the settled resting shape left them, which may lie below the agent's clamp.
+    """
+    return min(0.0, params.motor_min_angle), params.motor_max_angle
+
+
+def observation_bounds(mode: str, params: SuperBallParams) -> tuple[np.ndarray, np.ndarray]:
+    """Per-dimension sensor ranges ``(low, high)`` (float64) of an observation mode."""
+    check_observation_mode(mode)
+    m_lo, m_hi = motor_position_range(params)
+    if mode == "full":
+        low, high = np.empty(FULL_DIM), np.empty(FULL_DIM)
+        low[FULL_MOTOR_POS], high[FULL_MOTOR_POS] = m_lo, m_hi
+        low[FULL_ELEVATION], high[FULL_ELEVATION] = -math.pi / 2, math.pi / 2
+        low[FULL_ROTATION], high[FULL_ROTATION] = -math.pi, math.pi
+        for rates in (FULL_ELEVATION_RATE, FULL_ROTATION_RATE):
+            low[rates], high[rates] = -ANGLE_RATE_RANGE, ANGLE_RATE_RANGE
+        return low, high
+    if mode == "limited":
+        return np.full(LIMITED_DIM, -ACCEL_RANGE), np.full(LIMITED_DIM, ACCEL_RANGE)
+    low, high = np.empty(STATE_DIM), np.empty(STATE_DIM)
+    pos_range = STATE_POSITION_RANGE_PER_ROD_LENGTH * params.rod_length
+    low[NODE_POS], high[NODE_POS] = -pos_range, pos_range
+    low[NODE_VEL], high[NODE_VEL] = -STATE_VELOCITY_RANGE, STATE_VELOCITY_RANGE
+    low[MOTOR_POS], high[MOTOR_POS] = m_lo, m_hi
+    vel_range = MOTOR_SPEED_MARGIN * params.motor_speed
+    low[MOTOR_VEL], high[MOTOR_VEL] = -vel_range, vel_range
+    return low, high
+
+
+def end_cap_sensor_mask(mode: str, end_cap: int | None) -> np.ndarray:
+    """Boolean mask of the observation dimensions that end cap ``end_cap`` (0..11) measures.
+
+    * ``"full"``: its motor's position.  The rod's angles stay available: both end caps of
+      a rod carry an IMU, and the healthy one still measures them.
+    * ``"limited"``: its accelerometer.
+    * ``"state"``: its motor's position and velocity (rod-end positions and velocities come
+      from an external state estimator, not the end cap).
+    """
+    check_observation_mode(mode)
+    mask = np.zeros(OBSERVATION_DIMS[mode], dtype=bool)
+    if end_cap is None:
+        return mask
+    if not (isinstance(end_cap, (int, np.integer)) and 0 <= end_cap < N_NODES):
+        raise ValueError(f"end cap must be an integer in 0..{N_NODES - 1}, got {end_cap!r}")
+    if mode == "full":
+        mask[FULL_MOTOR_POS.start + end_cap] = True
+    elif mode == "limited":
+        mask[end_cap] = True
+    else:
+        mask[MOTOR_POS.start + end_cap] = True
+        mask[MOTOR_VEL.start + end_cap] = True
+    return mask
+
+
+class SensorNoise:
+    """Noise, dropout and failed-sensor model of the observation (paper, appendix A).
+
+    Each reading gets zero-mean Gaussian noise with standard deviation ``noise`` times its
+    sensor's range (``high - low``), then saturates at the range.  With probability
+    ``dropout`` the whole observation is dropped and the previous one repeated; the
+    dimensions in ``frozen`` (a failed end cap's sensors) always read as dropped, so they
+    keep the value of the first observation after a reset.  The first observation after a
+    reset is never dropped (there is nothing to repeat).
+
+    All randomness comes from the ``rng`` passed to :meth:`__call__` (the env's
+    ``np_random``), so a seeded env is reproducible.
+    """
+
+    def __init__(
+        self,
+        low: np.ndarray,
+        high: np.ndarray,
+        noise: float = 0.0,
+        dropout: float = 0.0,
+        frozen: np.ndarray | None = None,
+    ) -> None:
+        if not (math.isfinite(noise) and noise >= 0.0):
+            raise ValueError(f"obs_noise must be a finite fraction >= 0, got {noise!r}")
+        if not (0.0 <= dropout < 1.0):
+            raise ValueError(f"obs_dropout must be a probability in [0, 1), got {dropout!r}")
+        self.low = np.asarray(low, dtype=np.float64)
+        self.high = np.asarray(high, dtype=np.float64)
+        if self.low.shape != self.high.shape or np.any(self.low >= self.high):
+            raise ValueError("sensor ranges need low < high elementwise and equal shapes")
+        self.noise = float(noise)
+        self.dropout = float(dropout)
+        self.frozen = (
+            np.zeros(self.low.shape, dtype=bool) if frozen is None else np.asarray(frozen, bool)
+        )
+        if self.frozen.shape != self.low.shape:
+            raise ValueError(
+                f"frozen mask has shape {self.frozen.shape}, expected {self.low.shape}"
+            )
+        self._std = self.noise * (self.high - self.low)
+
+    def __call__(
+        self, clean: np.ndarray, previous: np.ndarray | None, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Corrupt a clean reading; ``previous`` is the last returned observation or None."""
+        obs = np.asarray(clean, dtype=np.float64)
+        if self.noise > 0.0:
+            obs = obs + self._std * rng.standard_normal(obs.shape)
+        obs = np.clip(obs, self.low, self.high)
+        if previous is None:
+            return obs
+        if self.dropout > 0.0 and rng.random() < self.dropout:
+            return np.array(previous, dtype=np.float64)
+        obs[self.frozen] = previous[self.frozen]
+        return obs
