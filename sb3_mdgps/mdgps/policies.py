@@ -1,0 +1,124 @@
+"""The global policy of MDGPS: an MLP from (normalised) observations to actions.
+
+It is trained by supervised learning (the S-step, paper Section III-B), so unlike SB3's
+actor-critic policies it has no value head and no learned log-std: its action covariance is
+set after every S-step from the local controllers' precisions (1 / diag(mean precision)).
+The observation normaliser is fitted once, on the first S-step's data, and then frozen, so the
+network's input scaling never drifts under it.  Both live in buffers and are saved with it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor, create_mlp
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+#: Floor on the normaliser's standard deviation, so constant observation dimensions (zero
+#: variance) do not blow up the inputs.
+MIN_OBS_STD = 1e-3
+
+
+class MDGPSPolicy(BasePolicy):
+    """Deterministic-mean MLP policy pi(u | o) = N(mu_theta(o), diag(action_var)).
+
+    :param observation_space: a flat Box observation space.
+    :param action_space: a Box action space.
+    :param lr_schedule: learning-rate schedule of the S-step optimiser (Adam by default).
+    :param net_arch: hidden layer sizes (the paper: three layers of 64).
+    :param activation_fn: hidden activation (the paper: ReLU).
+    :param init_action_var: action variance before the first S-step.
+    :param optimizer_kwargs: extra optimiser arguments (default weight decay 0.005).
+    """
+
+    def __init__(
+        self,
+        observation_space: gym.spaces.Space,
+        action_space: gym.spaces.Space,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        init_action_var: float = 1.0,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(action_space, gym.spaces.Box):
+            raise ValueError(f"MDGPSPolicy needs a Box action space, got {action_space}")
+        if optimizer_kwargs is None:
+            optimizer_kwargs = {"weight_decay": 0.005}
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class=FlattenExtractor,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=False,
+        )
+        self.net_arch = [64, 64, 64] if net_arch is None else list(net_arch)
+        self.activation_fn = activation_fn
+        self.init_action_var = float(init_action_var)
+        self.features_extractor = self.make_features_extractor()
+        obs_dim = self.features_extractor.features_dim
+        act_dim = int(np.prod(action_space.shape))
+        self.mu_net = nn.Sequential(*create_mlp(obs_dim, act_dim, self.net_arch, activation_fn))
+        self.register_buffer("obs_mean", th.zeros(obs_dim))
+        self.register_buffer("obs_std", th.ones(obs_dim))
+        self.register_buffer("obs_norm_fitted", th.zeros((), dtype=th.bool))
+        self.register_buffer("action_var", th.full((act_dim,), self.init_action_var))
+        self.optimizer = self.optimizer_class(
+            self.parameters(), lr=lr_schedule(1.0), **self.optimizer_kwargs
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            init_action_var=self.init_action_var,
+            lr_schedule=self._dummy_schedule,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+        )
+        return data
+
+    @staticmethod
+    def _dummy_schedule(_: float) -> float:
+        return 0.0  # only used to rebuild a policy for inference (BasePolicy.load)
+
+    def fit_obs_normalization(self, observations: np.ndarray) -> None:
+        """Set the normaliser from observations (N, obs_dim) once; later calls are no-ops."""
+        if bool(self.obs_norm_fitted):
+            return
+        obs = np.asarray(observations, dtype=np.float64).reshape(len(observations), -1)
+        self.obs_mean.copy_(th.as_tensor(obs.mean(axis=0)))
+        self.obs_std.copy_(th.as_tensor(np.maximum(obs.std(axis=0), MIN_OBS_STD)))
+        self.obs_norm_fitted.fill_(True)
+
+    def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
+        """Mean action (deterministic) or a sample of N(mean, diag(action_var))."""
+        return self._predict(obs, deterministic=deterministic)
+
+    def mean_actions(self, obs: th.Tensor) -> th.Tensor:
+        """The network's mean action mu_theta(o) for preprocessed observations."""
+        features = self.extract_features(obs, self.features_extractor)
+        return self.mu_net((features - self.obs_mean) / self.obs_std)
+
+    def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        mean = self.mean_actions(observation)
+        if deterministic:
+            return mean
+        return mean + th.sqrt(self.action_var) * th.randn_like(mean)
+
+    def mean_actions_numpy(self, observations: np.ndarray) -> np.ndarray:
+        """mu_theta(o) for raw observations (N, *obs_shape), in float64, without clipping."""
+        with th.no_grad():
+            obs = th.as_tensor(np.asarray(observations), dtype=th.float32, device=self.device)
+            return self.mean_actions(obs).double().cpu().numpy()
+
+
+MlpPolicy = MDGPSPolicy

@@ -1,0 +1,82 @@
+"""The S-step: supervised training of the global policy on the local controllers' actions.
+
+With the new local controllers p_i(u | x) = N(K_t x + k_t, S_t), the policy minimises the
+precision-weighted loss  1/2 sum_n w_n (pi(o_n) - mu_n)^T Lambda_n (pi(o_n) - mu_n),
+Lambda_n = S_t^{-1} (the KL divergence between the policies up to the policy's own covariance
+term; paper Algorithm 2, line 16, after Montgomery & Levine 2016).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+
+from sb3_mdgps.mdgps.policies import MDGPSPolicy
+
+
+def normalise_weights(weights: np.ndarray) -> np.ndarray:
+    """Scale sample weights to sum to their count and cap them at twice the median of the
+    non-negligible ones, so a few very confident time steps cannot dominate the loss."""
+    w = np.asarray(weights, dtype=np.float64)
+    if w.ndim != 1 or len(w) == 0 or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError(f"weights must be 1-D, >= 0, with a positive entry; got {w}")
+    w = w * (len(w) / w.sum())
+    w = np.minimum(w, 2.0 * np.median(w[w > 1e-2]))
+    return w
+
+
+def precision_loss(
+    pred: th.Tensor, target: th.Tensor, precision: th.Tensor, weights: th.Tensor
+) -> th.Tensor:
+    """Mean of 1/2 w (pred - target)^T Lambda (pred - target) over the batch."""
+    d = pred - target
+    return 0.5 * th.mean(weights * th.einsum("bi,bij,bj->b", d, precision, d))
+
+
+def train_global_policy(
+    policy: MDGPSPolicy,
+    obs: np.ndarray,
+    target: np.ndarray,
+    precision: np.ndarray,
+    weights: np.ndarray,
+    n_steps: int,
+    batch_size: int,
+    rng: np.random.Generator,
+) -> float:
+    """Run ``n_steps`` minibatch steps of the policy's optimiser; return the full-data loss.
+
+    :param obs: observations (M, *obs_shape).
+    :param target: local controllers' mean actions (M, dU).
+    :param precision: their precisions (M, dU, dU).
+    :param weights: per-sample weights (M,), see :func:`normalise_weights`.
+    :param rng: draws the minibatch indices (numpy, so a saved run resumes identically).
+    """
+    M = len(obs)
+    if not (len(target) == len(precision) == len(weights) == M) or M == 0:
+        raise ValueError(
+            f"obs, target, precision, weights need one equal non-zero length, got "
+            f"{len(obs)}, {len(target)}, {len(precision)}, {len(weights)}"
+        )
+    if n_steps < 0 or batch_size < 1:
+        raise ValueError(f"need n_steps >= 0 and batch_size >= 1, got {n_steps}, {batch_size}")
+    policy.fit_obs_normalization(obs.reshape(M, -1))
+    dev = policy.device
+    o = th.as_tensor(obs, dtype=th.float32, device=dev)
+    mu = th.as_tensor(target, dtype=th.float32, device=dev)
+    lam = th.as_tensor(precision, dtype=th.float32, device=dev)
+    w = th.as_tensor(normalise_weights(weights), dtype=th.float32, device=dev)
+    policy.set_training_mode(True)
+    batch = min(batch_size, M)
+    for _ in range(n_steps):
+        idx = th.as_tensor(rng.choice(M, size=batch, replace=False), device=dev)
+        loss = precision_loss(policy.mean_actions(o[idx]), mu[idx], lam[idx], w[idx])
+        policy.optimizer.zero_grad()
+        loss.backward()
+        policy.optimizer.step()
+    policy.set_training_mode(False)
+    with th.no_grad():
+        full = precision_loss(policy.mean_actions(o), mu, lam, w)
+    # State-independent action variance: the inverse of the mean precision's diagonal.
+    mean_prec = np.mean(np.diagonal(precision, axis1=1, axis2=2), axis=0)
+    policy.action_var.copy_(th.as_tensor(1.0 / mean_prec))
+    return float(full)
