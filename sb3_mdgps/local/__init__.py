@@ -1,0 +1,19 @@
+"""Trajectory-centric RL core of MDGPS (paper, Section III.B): linear-Gaussian local policies,
+time-varying linear-Gaussian dynamics fitted to samples, quadratic cost models, LQR and the
+KL-constrained LQR update."""
+
+from sb3_mdgps.local.cost import CostDerivatives, QuadraticCost
+from sb3_mdgps.local.dynamics import LinearDynamics
+from sb3_mdgps.local.lqr import NotPositiveDefiniteError, backward_pass, forward_pass, lqr
+from sb3_mdgps.local.policy import LinearGaussianPolicy
+
+__all__ = [
+    "CostDerivatives",
+    "LinearDynamics",
+    "LinearGaussianPolicy",
+    "NotPositiveDefiniteError",
+    "QuadraticCost",
+    "backward_pass",
+    "forward_pass",
+    "lqr",
+]

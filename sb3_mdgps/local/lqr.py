@@ -1,0 +1,129 @@
+"""Finite-horizon linear-quadratic-Gaussian control on time-varying models: the forward pass
+(state-action marginals) and the backward (Riccati) pass that the LQR-based update of the
+local policies is built on (paper, Section III.B; Levine & Abbeel 2014)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_mdgps.local._linalg import symmetrize
+from sb3_mdgps.local.cost import QuadraticCost
+from sb3_mdgps.local.dynamics import LinearDynamics
+from sb3_mdgps.local.policy import LinearGaussianPolicy
+
+
+class NotPositiveDefiniteError(np.linalg.LinAlgError):
+    """The action Hessian Quu of the Q-function is not positive definite at step ``t``."""
+
+    def __init__(self, t: int, min_eig: float) -> None:
+        super().__init__(
+            f"Quu at time step {t} is not positive definite (smallest eigenvalue {min_eig:.3g})"
+        )
+        self.t = t
+        self.min_eig = min_eig
+
+
+def check_policy_fits(dynamics: LinearDynamics, policy: LinearGaussianPolicy, what: str) -> None:
+    """Raise a ValueError naming ``what`` unless ``policy`` has the dynamics' T, dX, dU."""
+    got, want = (policy.T, policy.dX, policy.dU), (dynamics.T, dynamics.dX, dynamics.dU)
+    if got != want:
+        raise ValueError(f"{what} has (T, dX, dU)={got}, dynamics has {want}")
+
+
+def check_cost_fits(dynamics: LinearDynamics, cost: QuadraticCost) -> None:
+    """Raise a ValueError unless ``cost`` has the dynamics' T and dX + dU."""
+    got, want = (cost.T, cost.dim), (dynamics.T, dynamics.dX + dynamics.dU)
+    if got != want:
+        raise ValueError(f"cost has (T, dX+dU)={got}, dynamics has {want}")
+
+
+def forward_pass(
+    dynamics: LinearDynamics, policy: LinearGaussianPolicy
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian marginals of y_t = [x_t; u_t] when ``policy`` runs on ``dynamics``.
+
+    Returns:
+        mu: (T, dX+dU) means; sigma: (T, dX+dU, dX+dU) covariances, for t = 0 .. T-1.
+    """
+    check_policy_fits(dynamics, policy, "policy")
+    T, dX, dU = dynamics.T, dynamics.dX, dynamics.dU
+    mu = np.empty((T, dX + dU))
+    sigma = np.empty((T, dX + dU, dX + dU))
+    mx, Sx = dynamics.x0_mean.copy(), dynamics.x0_cov.copy()
+    for t in range(T):
+        K = policy.K[t]
+        KS = K @ Sx
+        mu[t, :dX] = mx
+        mu[t, dX:] = K @ mx + policy.k[t]
+        sigma[t, :dX, :dX] = Sx
+        sigma[t, dX:, :dX] = KS
+        sigma[t, :dX, dX:] = KS.T
+        sigma[t, dX:, dX:] = KS @ K.T + policy.cov[t]
+        if t + 1 < T:
+            F = dynamics.Fm[t]
+            mx = F @ mu[t] + dynamics.fv[t]
+            Sx = symmetrize(F @ sigma[t] @ F.T + dynamics.cov[t])
+    return mu, sigma
+
+
+def backward_pass(
+    Fm: np.ndarray, fv: np.ndarray, Cm: np.ndarray, cv: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dynamic programming for the maximum-entropy LQR problem min E[Σ c_t] − Σ H(p(u_t|x_t)).
+
+    With Q_t(y) = ½ yᵀ Q y + qᵀ y the state-action value, Q = Cm_t + Fm_tᵀ V_{t+1} Fm_t and
+    q = cv_t + Fm_tᵀ (V_{t+1} fv_t + v_{t+1}), the optimal policy is
+    u ~ N(−Quu⁻¹ (Qux x + qu), Quu⁻¹) and V_t = Qxx − Qxu Quu⁻¹ Qux, v_t = qx + Qxu k
+    (V_T = 0: no cost on the final state).
+
+    Args:
+        Fm (T, dX, dX+dU), fv (T, dX): dynamics; Cm (T, dX+dU, dX+dU), cv (T, dX+dU): cost.
+
+    Returns:
+        K (T, dU, dX), k (T, dU), cov (T, dU, dU).
+
+    Raises:
+        NotPositiveDefiniteError: when Quu is not positive definite at some step.
+    """
+    T, dX, dXU = Fm.shape
+    dU = dXU - dX
+    K = np.empty((T, dU, dX))
+    k = np.empty((T, dU))
+    cov = np.empty((T, dU, dU))
+    V = np.zeros((dX, dX))
+    v = np.zeros(dX)
+    eye = np.eye(dU)
+    for t in range(T - 1, -1, -1):
+        F = Fm[t]
+        FtV = F.T @ V
+        Q = symmetrize(Cm[t] + FtV @ F)
+        q = cv[t] + FtV @ fv[t] + F.T @ v
+        Quu, Qux, qu = Q[dX:, dX:], Q[dX:, :dX], q[dX:]
+        try:
+            L = np.linalg.cholesky(Quu)
+        except np.linalg.LinAlgError:
+            raise NotPositiveDefiniteError(t, float(np.linalg.eigvalsh(Quu)[0])) from None
+        # Quu⁻¹ [Qux, qu, I] through the triangular factor.
+        rhs = np.linalg.solve(L, np.column_stack([Qux, qu, eye]))
+        L_inv = rhs[:, dX + 1 :]
+        sol = L_inv.T @ rhs
+        K[t] = -sol[:, :dX]
+        k[t] = -sol[:, dX]
+        cov[t] = symmetrize(sol[:, dX + 1 :])
+        Qxu = Q[:dX, dX:]
+        V = symmetrize(Q[:dX, :dX] + Qxu @ K[t])
+        v = q[:dX] + Qxu @ k[t]
+    return K, k, cov
+
+
+def lqr(dynamics: LinearDynamics, cost: QuadraticCost) -> LinearGaussianPolicy:
+    """Finite-horizon LQR: the mean is the optimal time-varying affine controller and the
+    covariance Quu⁻¹ is the maximum-entropy solution.
+
+    Raises:
+        NotPositiveDefiniteError: if Quu is not positive definite at some step (e.g. a cost
+            without curvature in u); :func:`kl_constrained_lqr` handles that case.
+    """
+    check_cost_fits(dynamics, cost)
+    K, k, cov = backward_pass(dynamics.Fm, dynamics.fv, cost.Cm, cost.cv)
+    return LinearGaussianPolicy(K, k, cov)
