@@ -4,6 +4,7 @@ KL-constrained LQR update."""
 
 from sb3_mdgps.local.cost import CostDerivatives, QuadraticCost
 from sb3_mdgps.local.dynamics import LinearDynamics
+from sb3_mdgps.local.kl import kl_constrained_lqr, kl_penalty, policy_kl
 from sb3_mdgps.local.lqr import NotPositiveDefiniteError, backward_pass, forward_pass, lqr
 from sb3_mdgps.local.policy import LinearGaussianPolicy
 
@@ -15,5 +16,8 @@ __all__ = [
     "QuadraticCost",
     "backward_pass",
     "forward_pass",
+    "kl_constrained_lqr",
+    "kl_penalty",
     "lqr",
+    "policy_kl",
 ]

@@ -1,0 +1,139 @@
+"""policy_kl and kl_constrained_lqr (issue 3, second and third proofs)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from local_systems import random_cost, random_dynamics, random_spd
+
+from sb3_mdgps.local import (
+    LinearGaussianPolicy,
+    NotPositiveDefiniteError,
+    QuadraticCost,
+    forward_pass,
+    kl_constrained_lqr,
+    lqr,
+    policy_kl,
+)
+
+T, DX, DU = 20, 5, 2
+
+
+def random_policy(rng: np.random.Generator, scale: float = 0.3) -> LinearGaussianPolicy:
+    cov = np.stack([random_spd(rng, DU) for _ in range(T)])
+    return LinearGaussianPolicy(
+        scale * rng.standard_normal((T, DU, DX)), rng.standard_normal((T, DU)), cov
+    )
+
+
+def expected_cost(dyn, cost, pol) -> float:
+    return float(cost.expected(*forward_pass(dyn, pol)).sum())
+
+
+def test_policy_kl_matches_monte_carlo() -> None:
+    rng = np.random.default_rng(0)
+    dyn = random_dynamics(rng, T, DX, DU, 0.9, noise=0.05)
+    p, q = random_policy(rng), random_policy(rng)
+    mu, sigma = forward_pass(dyn, p)
+    kl = policy_kl(p, q, mu, sigma)
+    n = 100_000
+    for t in (0, 7, T - 1):
+        x = rng.multivariate_normal(mu[t, :DX], sigma[t, :DX, :DX], size=n)
+        u = p.act(t, x, rng=rng)
+
+        def logpdf(pol, t=t, x=x, u=u):
+            r = np.linalg.solve(pol.chol[t], (u - pol.mean(t, x)).T)
+            return -0.5 * (r**2).sum(0) - 0.5 * pol.log_det_cov[t]
+
+        mc = logpdf(p) - logpdf(q)
+        assert abs(mc.mean() - kl[t]) < 4 * mc.std() / np.sqrt(n) + 1e-3
+    assert np.allclose(policy_kl(p, p, mu, sigma), 0.0, atol=1e-10)
+    # Only the state part of the marginals is used.
+    assert np.allclose(policy_kl(p, q, mu[:, :DX], sigma[:, :DX, :DX]), kl)
+
+
+def test_huge_bound_returns_lqr_solution() -> None:
+    rng = np.random.default_rng(1)
+    dyn = random_dynamics(rng, T, DX, DU, 1.1)
+    cost = random_cost(rng, T, DX, DU)
+    pol, eta, kl = kl_constrained_lqr(dyn, cost, random_policy(rng), kl_bound=1e9)
+    ref = lqr(dyn, cost)
+    assert eta == pytest.approx(1e-8)
+    assert kl < 1e9
+    assert np.linalg.norm(pol.K - ref.K) / np.linalg.norm(ref.K) < 1e-6
+    assert np.linalg.norm(pol.k - ref.k) / np.linalg.norm(ref.k) < 1e-6
+
+
+@pytest.mark.parametrize("seed", [2, 3, 4])
+def test_binding_bound_is_met_and_cost_decreases(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    dyn = random_dynamics(rng, T, DX, DU, 1.05)
+    cost = random_cost(rng, T, DX, DU)
+    reference = random_policy(rng)
+    costs, kls = [], []
+    for bound in (0.05, 0.2, 1.0, 4.0, 16.0, 64.0):
+        pol, eta, kl = kl_constrained_lqr(dyn, cost, reference, bound)
+        assert abs(kl - bound) <= 0.1 * bound
+        # The returned KL is the one of the returned policy under its own marginals.
+        assert kl == pytest.approx(policy_kl(pol, reference, *forward_pass(dyn, pol)).sum())
+        costs.append(expected_cost(dyn, cost, pol))
+        kls.append(kl)
+    assert np.all(np.diff(costs) < 0), costs
+    assert costs[0] < expected_cost(dyn, cost, reference)
+
+
+def test_warm_start_finds_the_same_solution() -> None:
+    rng = np.random.default_rng(5)
+    dyn = random_dynamics(rng, T, DX, DU, 1.0)
+    cost = random_cost(rng, T, DX, DU)
+    reference = random_policy(rng)
+    _, eta_a, _ = kl_constrained_lqr(dyn, cost, reference, 2.0, kl_tol=0.01)
+    for eta0 in (1e-6, 1e6):
+        _, eta_b, kl_b = kl_constrained_lqr(dyn, cost, reference, 2.0, eta0=eta0, kl_tol=0.01)
+        assert abs(kl_b - 2.0) <= 0.02
+        assert eta_b == pytest.approx(eta_a, rel=0.05)
+
+
+def test_linear_cost_gets_positive_definite_solution_through_eta() -> None:
+    """A cost without any curvature (SUPERball's) has no LQR solution; the KL term makes it
+    well posed, and the update still lowers the cost by the allowed amount."""
+    rng = np.random.default_rng(6)
+    dyn = random_dynamics(rng, T, DX, DU, 1.0)
+    cost = QuadraticCost(
+        np.zeros((T, DX + DU, DX + DU)), rng.standard_normal((T, DX + DU)), np.zeros(T)
+    )
+    with pytest.raises(NotPositiveDefiniteError):
+        lqr(dyn, cost)
+    reference = LinearGaussianPolicy.constant(T, DX, DU, variance=0.5)
+    for bound in (0.5, 5.0, 50.0):
+        pol, eta, kl = kl_constrained_lqr(dyn, cost, reference, bound)
+        assert np.all(np.linalg.eigvalsh(pol.cov) > 0)
+        assert np.all(np.isfinite(pol.K)) and np.all(np.isfinite(pol.k))
+        assert abs(kl - bound) <= 0.1 * bound
+        assert 0 < eta < 1e16
+        assert expected_cost(dyn, cost, pol) < expected_cost(dyn, cost, reference)
+
+
+@pytest.mark.parametrize("bound", [0.5, 5.0, 500.0])
+def test_concave_cost_raises_eta_instead_of_crashing(bound: float) -> None:
+    """With a concave cost in u, small η gives a non-PD Quu; the search must step past it."""
+    rng = np.random.default_rng(7)
+    dyn = random_dynamics(rng, T, DX, DU, 1.0)
+    Cm = -np.broadcast_to(np.eye(DX + DU), (T, DX + DU, DX + DU))
+    cost = QuadraticCost(Cm, rng.standard_normal((T, DX + DU)), np.zeros(T))
+    reference = LinearGaussianPolicy.constant(T, DX, DU, variance=1.0)
+    with pytest.raises(NotPositiveDefiniteError):
+        lqr(dyn, cost)
+    pol, eta, kl = kl_constrained_lqr(dyn, cost, reference, bound, eta0=1e-6)
+    assert np.all(np.linalg.eigvalsh(pol.cov) > 0)
+    assert abs(kl - bound) <= 0.1 * bound
+
+
+def test_kl_constrained_lqr_rejects_bad_input() -> None:
+    rng = np.random.default_rng(8)
+    dyn = random_dynamics(rng, T, DX, DU, 1.0)
+    cost = random_cost(rng, T, DX, DU)
+    with pytest.raises(ValueError, match="kl_bound must be a finite positive number, got -1"):
+        kl_constrained_lqr(dyn, cost, random_policy(rng), -1.0)
+    with pytest.raises(ValueError, match="reference has"):
+        kl_constrained_lqr(dyn, cost, LinearGaussianPolicy.constant(T - 1, DX, DU), 1.0)
