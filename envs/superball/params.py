@@ -43,6 +43,13 @@ class SuperBallParams:
     motor_max_angle: float = 40.0  # rad, the paper's agent clamp (NTRT allowed 45)
     cable_speed: float = 0.2  # m/s of rest-length change, NTRT (HW ~0.26)
     tension_cap: float = 400.0  # N, NTRT: a motor stops reeling in above this tension
+    spool_min_angle: float = 0.0  # rad, NTRT's motor range (0.95 m rest length)
+    spool_max_angle: float = 45.0  # rad, NTRT's motor range (0.545 m rest length)
+    #: rad; every motor's angle at reset: NTRT's start, 0.95 m, outside the agent's clamp
+    #: [motor_min_angle, motor_max_angle], which the first command moves into.  From here,
+    #: the other motors left at 0, pulling a ring face's one actuated cable to 40 rad tips
+    #: the robot onto the next face (tests/envs/test_physics.py); from 7.5 rad it does not.
+    initial_motor_angle: float = 0.0
 
     # --- safety (Section IV.A) ----------------------------------------------------
     safe_tension_limit: float = 250.0  # N, HW safety limit used for the safe-action set

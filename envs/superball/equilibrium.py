@@ -1,0 +1,161 @@
+"""Settled rest configurations of SUPERball on each ring face, computed once and cached.
+
+The paper's six initial states (Section V.B) are the robot at rest on its six ring faces.  We
+find each by simulation: drop the nominal shape onto flat ground face down, let it settle with
+extra (Bullet) velocity damping, then run on without that damping until it is at rest under
+the real dynamics.  The result is stored in a canonical frame: centre of mass above the origin,
+ground at z = 0, and the yaw that makes the natural rolling direction +x.
+
+Rolling direction: the ring faces circle the axis through the centroids of the two fully
+actuated faces; the robot rolls about it, so the net motion is horizontal and normal to that
+axis, towards the next ring face (geometry.RING_FACES order).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from envs.superball import geometry as g
+from envs.superball.params import SuperBallParams
+
+SETTLE_DAMPED_S = 4.0  # s of settling with Bullet damping
+SETTLE_UNDAMPED_S = 2.0  # s under the real dynamics afterwards
+SETTLE_DAMPING = 0.9  # Bullet's linear/angular damping during the damped phase (1/s-like)
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A settled configuration in the canonical frame (see module docstring)."""
+
+    face: int
+    motor_angles: tuple[float, ...]  # rad
+    nodes: np.ndarray  # (12, 3) m, canonical frame
+    tensions: np.ndarray  # (24,) N at rest, actuated first
+    kinetic_energy: float  # J left at the end of settling
+
+
+def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotation matrix taking unit vector u onto unit vector v (Rodrigues)."""
+    axis = np.cross(u, v)
+    s, c = np.linalg.norm(axis), float(u @ v)
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        perp = np.cross(u, [1.0, 0.0, 0.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(u, [0.0, 1.0, 0.0])
+        perp /= np.linalg.norm(perp)
+        return 2.0 * np.outer(perp, perp) - np.eye(3)
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1.0 - c) * kx @ kx
+
+
+def _yaw(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rolling_direction(nodes: np.ndarray, face: int) -> np.ndarray:
+    """Horizontal unit vector (3,) of the natural rolling direction from ring face ``face``."""
+    full0, full1 = (nodes[list(f)].mean(axis=0) for f in g.FULLY_ACTUATED_FACES)
+    axis = full1 - full0
+    heading = np.cross([0.0, 0.0, 1.0], axis)
+    heading /= np.linalg.norm(heading)
+    here = nodes[list(g.RING_FACES[face][0])].mean(axis=0)
+    ahead = nodes[list(g.RING_FACES[(face + 1) % len(g.RING_FACES)][0])].mean(axis=0)
+    return heading if heading @ (ahead - here) > 0 else -heading
+
+
+def _kinetic_energy(robot) -> float:
+    lin, ang = robot.rod_velocities()
+    m = robot.params.rod_mass
+    # a thin rod: I = m L^2 / 12 about a transverse axis (spin about its axis is negligible)
+    inertia = m * robot.params.rod_length**2 / 12.0
+    return float(0.5 * m * (lin**2).sum() + 0.5 * inertia * (ang**2).sum())
+
+
+@functools.lru_cache(maxsize=256)
+def settled_configuration(
+    params: SuperBallParams,
+    physics_dt: float,
+    gravity: float,
+    face: int,
+    motor_angles: tuple[float, ...],
+) -> Equilibrium:
+    """The robot at rest on ring face ``face`` on flat ground (cached per argument set).
+
+    ``gravity`` is the magnitude in m/s^2, ``motor_angles`` the 12 fixed motor angles (rad).
+    """
+    from envs.superball.robot import SuperBallRobot
+    from envs.superball.world import STANDARD_GRAVITY, World
+
+    if not 0 <= face < len(g.RING_FACES):
+        raise ValueError(f"face must be in 0..5, got {face!r}")
+    with World("flat", gravity_scale=gravity / STANDARD_GRAVITY, physics_dt=physics_dt) as world:
+        robot = SuperBallRobot(world, params)
+        theta = np.asarray(motor_angles, dtype=np.float64)
+        robot.reset_motors(theta)
+        nodes = g.nominal_nodes(params.rod_length)
+        face_nodes = list(g.RING_FACES[face][0])
+        down = nodes[face_nodes].mean(axis=0)
+        nodes = nodes @ _rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0])).T
+        nodes[:, 2] += params.rod_radius - nodes[:, 2].min()
+        robot.set_node_configuration(nodes)
+        for body in robot.body_ids:
+            pb.changeDynamics(body, -1, linearDamping=SETTLE_DAMPING,
+                              angularDamping=SETTLE_DAMPING, physicsClientId=world.client)
+        world.step_for(SETTLE_DAMPED_S)
+        for body in robot.body_ids:
+            pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
+                              physicsClientId=world.client)
+        world.step_for(SETTLE_UNDAMPED_S)
+        nodes = robot.node_positions()
+        tensions = robot.cable_tensions()
+        energy = _kinetic_energy(robot)
+
+    lowest = set(np.argsort(nodes[:, 2])[:3].tolist())
+    if lowest != set(face_nodes):
+        raise RuntimeError(
+            f"face {face} {tuple(face_nodes)} did not settle face down (lowest nodes {lowest})"
+        )
+    heading = rolling_direction(nodes, face)
+    com = nodes.mean(axis=0)
+    nodes = (nodes - [com[0], com[1], 0.0]) @ _yaw(-np.arctan2(heading[1], heading[0])).T
+    nodes.setflags(write=False)
+    tensions.setflags(write=False)
+    return Equilibrium(face, tuple(motor_angles), nodes, tensions, energy)
+
+
+def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]) -> np.ndarray:
+    """Node positions (12, 3) of ``eq`` moved to ground point ``xy`` of ``world``'s terrain.
+
+    The configuration is tilted so its ground face lies in the plane through the terrain under
+    its three face nodes, then moved vertically so those nodes keep their settled clearance
+    (exact on planes; on hills a close start that settles within a few physics steps).
+    """
+    x, y = float(xy[0]), float(xy[1])
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise ValueError(f"xy must be finite, got {xy!r}")
+    face_nodes = list(g.RING_FACES[eq.face][0])
+    canon = np.array(eq.nodes)
+    clearance = canon[face_nodes, 2]
+    nodes = canon + [x, y, world.ground_height(x, y)]
+    if world.terrain == "flat":
+        return nodes
+    for _ in range(3):  # the tilt moves the face nodes' xy a little: iterate to a fixed point
+        pts = nodes[face_nodes].copy()
+        pts[:, 2] = [world.ground_height(px, py) for px, py in pts[:, :2]]
+        normal = np.cross(pts[1] - pts[0], pts[2] - pts[0])
+        normal *= np.sign(normal[2]) / np.linalg.norm(normal)
+        rot = _rotation_between(np.array([0.0, 0.0, 1.0]), normal)
+        pivot = np.array([x, y, world.ground_height(x, y)])
+        nodes = canon @ rot.T + pivot
+        ground = np.array([world.ground_height(px, py) for px, py in nodes[face_nodes, :2]])
+        # keep the settled clearance along the normal (vertical gap = normal gap / n_z)
+        nodes[:, 2] += np.mean(clearance / normal[2] - (nodes[face_nodes, 2] - ground))
+    return nodes

@@ -1,0 +1,402 @@
+"""The SUPERball robot in PyBullet: six capsule rods, 24 cables, 12 motors.
+
+Paper, Section III.A: six rods held together by 24 elastic cables, 12 of them actuated by one
+motor per end cap.  The cables are not PyBullet objects: every physics step the robot computes
+all 24 tension-only spring-damper forces in numpy and applies, per rod, one net force at the
+centre of mass and one torque (12 PyBullet calls instead of 48).
+
+Kinematics used throughout (rod ``r`` with centre ``p_r``, unit axis ``a_r`` from its end 0 to
+its end 1, half length ``h``): node = ``p_r + s * h * a_r`` with ``s = -1`` (end 0) or ``+1``
+(end 1), node velocity = ``v_r + s * h * (w_r x a_r)``.  Both are linear in the stacked rows
+``[p_r; h a_r]`` and ``[v_r; h w_r x a_r]``, so one matrix product gives every cable vector.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pybullet as pb
+
+from envs.superball import geometry as g
+from envs.superball.params import NORMAL, SuperBallParams
+from envs.superball.state import build_state
+
+if TYPE_CHECKING:
+    from envs.superball.world import World
+
+# Levi-Civita tensor flattened so that cross(u, v) = (u[:, :, None] * v[:, None, :]) @ _EPS.
+_EPS = np.zeros((9, 3))
+for _i, _j, _k, _s in [(0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1), (1, 0, 2, -1), (2, 1, 0, -1),
+                       (0, 2, 1, -1)]:
+    _EPS[3 * _i + _j, _k] = _s
+# z axis of a unit quaternion (x, y, z, w): quadratic form q q^T @ _QZ + e_z.
+_QZ = np.zeros((16, 3))
+for (_a, _b), _col, _s in [((0, 2), 0, 2), ((3, 1), 0, 2), ((1, 2), 1, 2), ((3, 0), 1, -2),
+                           ((0, 0), 2, -2), ((1, 1), 2, -2)]:
+    _QZ[4 * _a + _b, _col] += _s
+_EZ = np.array([0.0, 0.0, 1.0])
+
+
+def cable_tension(
+    length: np.ndarray,
+    length_rate: np.ndarray,
+    rest_length: np.ndarray,
+    stiffness: np.ndarray,
+    damping: np.ndarray,
+) -> np.ndarray:
+    """Tension-only spring-damper (reference: NTRT's cable model), vectorised over cables.
+
+    ``T = k (L - L0) + c dL/dt`` while ``L > L0`` and 0 when slack; the damping term is
+    clipped to the spring term, ``|c dL/dt| <= k (L - L0)``, so ``0 <= T <= 2 k (L - L0)``.
+    """
+    spring = stiffness * (length - rest_length)
+    damp = np.minimum(np.maximum(damping * length_rate, -spring), spring)
+    # When slack, spring < 0 and the clip returns spring, so the sum is negative -> 0.
+    return np.maximum(spring + damp, 0.0)
+
+
+def _quaternion_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) rotating unit vector ``u`` onto unit vector ``v``."""
+    w = 1.0 + float(u @ v)
+    if w < 1e-12:  # opposite vectors: rotate by pi about any axis normal to u
+        axis = np.cross(u, [1.0, 0.0, 0.0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(u, [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return np.array([*axis, 0.0])
+    q = np.array([*np.cross(u, v), w])
+    return q / np.linalg.norm(q)
+
+
+class SuperBallRobot:
+    """One SUPERball in a :class:`~envs.superball.world.World`.
+
+    The robot registers itself with ``world`` (``world.add_robot`` is idempotent).  Motor
+    angles are in rad; the actuated rest length of motor ``i`` is
+    ``params.angle_to_rest_length(theta_i)`` (spool model, :mod:`envs.superball.params`).
+    """
+
+    def __init__(self, world: World, params: SuperBallParams = NORMAL) -> None:
+        if not isinstance(params, SuperBallParams):
+            raise TypeError(f"params must be a SuperBallParams, got {type(params).__name__}")
+        self.world = world
+        self.params = params
+        self._client = world.client
+        self._h = 0.5 * params.rod_length
+        node_rod, node_end = g.node_to_rod()
+        self._node_rod = node_rod
+        self._node_sign = 2.0 * node_end - 1.0  # end 0 -> -1, end 1 -> +1
+
+        # node = _N @ [p; h a]   (12 x 12);  cable vector = _G @ [p; h a]   (24 x 12)
+        n_mat = np.zeros((g.N_NODES, 2 * g.N_RODS))
+        n_mat[np.arange(g.N_NODES), node_rod] = 1.0
+        n_mat[np.arange(g.N_NODES), g.N_RODS + node_rod] = self._node_sign
+        b_mat = np.zeros((g.N_CABLES, g.N_NODES))
+        b_mat[np.arange(g.N_CABLES), g.CABLES[:, 1]] = 1.0
+        b_mat[np.arange(g.N_CABLES), g.CABLES[:, 0]] = -1.0
+        self._N = n_mat
+        self._G = b_mat @ n_mat
+        # Cable c pulls its first node towards its second with T n and the second back with
+        # -T n, so the generalised force on the rows [p; h a] is -G^T (T n).
+        self._neg_GT = -self._G.T.copy()
+        self._stiffness = np.concatenate(
+            [np.full(g.N_ACTUATED, params.actuated_stiffness),
+             np.full(g.N_PASSIVE, params.passive_stiffness)]
+        )
+        self._damping = np.full(g.N_CABLES, params.cable_damping)
+        self._qz_h = _QZ * self._h
+        self._ez_h = _EZ * self._h
+        self._eps_h = _EPS * self._h
+
+        self._body_ids = self._create_bodies()
+        self._rest = np.empty(g.N_CABLES)
+        self._target = np.empty(g.N_ACTUATED)
+        self._motor_vel = np.zeros(g.N_ACTUATED)
+        self._last_tension = np.zeros(g.N_CABLES)
+        self._max_tension = 0.0
+        self.reset_motors(np.full(g.N_ACTUATED, params.initial_motor_angle))
+        world.add_robot(self)
+
+    # ------------------------------------------------------------------ construction
+    def _create_bodies(self) -> list[int]:
+        p, c = self.params, self._client
+        shape = pb.createCollisionShape(
+            pb.GEOM_CAPSULE, radius=p.rod_radius, height=p.rod_length, physicsClientId=c
+        )
+        visual = -1
+        if self.world.gui:
+            visual = pb.createVisualShape(
+                pb.GEOM_CAPSULE, radius=p.rod_radius, length=p.rod_length,
+                rgbaColor=[0.8, 0.5, 0.2, 1.0], physicsClientId=c,
+            )
+        nodes = g.nominal_nodes(p.rod_length)
+        nodes[:, 2] += p.rod_length  # out of the way until placed
+        ids = []
+        for pos, quat in zip(*self._poses_from_nodes(nodes), strict=True):
+            body = pb.createMultiBody(
+                baseMass=p.rod_mass, baseCollisionShapeIndex=shape,
+                baseVisualShapeIndex=visual, basePosition=pos.tolist(),
+                baseOrientation=quat.tolist(), physicsClientId=c,
+            )
+            pb.changeDynamics(
+                body, -1, lateralFriction=p.rod_friction, rollingFriction=p.rolling_friction,
+                spinningFriction=0.0, restitution=p.restitution, linearDamping=0.0,
+                angularDamping=0.0, physicsClientId=c,
+            )
+            ids.append(body)
+        return ids
+
+    @staticmethod
+    def _poses_from_nodes(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rod centres (6, 3) and quaternions (6, 4) whose local z runs end 0 -> end 1."""
+        ends0, ends1 = nodes[g.RODS[:, 0]], nodes[g.RODS[:, 1]]
+        axes = ends1 - ends0
+        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+        quats = np.array([_quaternion_between(_EZ, a) for a in axes])
+        return 0.5 * (ends0 + ends1), quats
+
+    @property
+    def body_ids(self) -> tuple[int, ...]:
+        """PyBullet body ids of the six rods (rod r = geometry.RODS[r])."""
+        return tuple(self._body_ids)
+
+    # ------------------------------------------------------------------ motors
+    def reset_motors(self, theta: np.ndarray) -> None:
+        """Set motor angles (and targets) to ``theta`` (12,) rad at once, anywhere in the
+        spool's range [spool_min_angle, spool_max_angle]; passive rest lengths to their
+        constant; clears the motor velocities and the running maximum tension."""
+        theta = self._check_angles(theta, clip=False)
+        self._rest[: g.N_ACTUATED] = self.params.angle_to_rest_length(theta)
+        self._rest[g.N_ACTUATED :] = self.params.passive_rest_length
+        self._target[:] = self._rest[: g.N_ACTUATED]
+        self._motor_vel[:] = 0.0
+        self._last_tension[:] = 0.0
+        self._max_tension = 0.0
+
+    def set_motor_targets(self, theta: np.ndarray) -> None:
+        """Command motor angles (12,) rad, clipped to [motor_min_angle, motor_max_angle]."""
+        theta = self._check_angles(theta)
+        self._target[:] = self.params.angle_to_rest_length(theta)
+
+    def _check_angles(self, theta: np.ndarray, clip: bool = True) -> np.ndarray:
+        """Validate (12,) angles; clip to the command range, or require the spool range."""
+        arr = np.asarray(theta, dtype=np.float64)
+        if arr.shape != (g.N_ACTUATED,):
+            raise ValueError(f"motor angles must have shape (12,), got {arr.shape}")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"motor angles must be finite, got {arr}")
+        p = self.params
+        if clip:
+            return np.clip(arr, p.motor_min_angle, p.motor_max_angle)
+        bad = (arr < p.spool_min_angle) | (arr > p.spool_max_angle)
+        if bad.any():
+            raise ValueError(
+                f"motor angles {arr[bad]} outside the spool range "
+                f"[{p.spool_min_angle}, {p.spool_max_angle}] rad"
+            )
+        return arr
+
+    @property
+    def motor_targets(self) -> np.ndarray:
+        """Commanded motor angles (12,) rad."""
+        return self.params.rest_length_to_angle(self._target)
+
+    @property
+    def motor_angles(self) -> np.ndarray:
+        """Motor (spool) angles (12,) rad."""
+        return self.params.rest_length_to_angle(self._rest[: g.N_ACTUATED])
+
+    @property
+    def motor_velocities(self) -> np.ndarray:
+        """Motor angular velocities (12,) rad/s over the last physics step."""
+        return self._motor_vel.copy()
+
+    @property
+    def rest_lengths(self) -> np.ndarray:
+        """Rest lengths (24,) m, actuated (motor order) first."""
+        return self._rest.copy()
+
+    @property
+    def max_tension_since_reset(self) -> float:
+        """Largest cable tension (N) seen at any physics step since the last motor reset."""
+        return self._max_tension
+
+    def _update_motors(self, dt: float) -> None:
+        """Move actuated rest lengths towards their targets at ``cable_speed``; a motor does
+        not reel in (shorten its cable) while that cable's tension exceeds ``tension_cap``."""
+        rest = self._rest[: g.N_ACTUATED]
+        step = self.params.cable_speed * dt
+        delta = np.minimum(np.maximum(self._target - rest, -step), step)
+        delta[(delta < 0.0) & (self._last_tension[: g.N_ACTUATED] > self.params.tension_cap)] = 0.0
+        rest += delta
+        # dL0 = -spool * dtheta
+        self._motor_vel[:] = delta * (-1.0 / (self.params.spool_length_per_rad * dt))
+
+    # ------------------------------------------------------------------ state reads
+    def _read(self) -> np.ndarray:
+        """(6, 13) rows [position, linear velocity, quaternion xyzw, angular velocity]."""
+        c = self._client
+        rows = []
+        for body in self._body_ids:
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+            lin, ang = pb.getBaseVelocity(body, physicsClientId=c)
+            rows.append((*pos, *lin, *orn, *ang))
+        return np.array(rows)
+
+    def _stacked(self, raw: np.ndarray) -> np.ndarray:
+        """Rows [p_r, v_r] (6) and [h a_r, h w_r x a_r] (6): a (12, 6) array."""
+        q = raw[:, 6:10]
+        ha = (q[:, :, None] * q[:, None, :]).reshape(g.N_RODS, 16) @ self._qz_h + self._ez_h
+        hwa = (raw[:, 10:13, None] * ha[:, None, :]).reshape(g.N_RODS, 9) @ _EPS
+        out = np.empty((2 * g.N_RODS, 6))
+        out[: g.N_RODS] = raw[:, :6]
+        out[g.N_RODS :, :3] = ha
+        out[g.N_RODS :, 3:] = hwa
+        return out
+
+    def _cables(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cable vectors d (24, 3), lengths L (24,) and rates dL/dt (24,)."""
+        dd = self._G @ stacked
+        d = dd[:, :3]
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        rate = np.einsum("ij,ij->i", d, dd[:, 3:]) / length
+        return d, length, rate
+
+    def node_positions(self) -> np.ndarray:
+        """Rod-end positions (12, 3), world frame, m."""
+        return self._N @ self._stacked(self._read())[:, :3]
+
+    def node_velocities(self) -> np.ndarray:
+        """Rod-end velocities (12, 3), world frame, m/s."""
+        return self._N @ self._stacked(self._read())[:, 3:]
+
+    def rod_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rod centres (6, 3) m and orientations (6, 4) as quaternions xyzw."""
+        raw = self._read()
+        return raw[:, 0:3].copy(), raw[:, 6:10].copy()
+
+    def rod_velocities(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rod linear (6, 3) m/s and angular (6, 3) rad/s velocities, world frame."""
+        raw = self._read()
+        return raw[:, 3:6].copy(), raw[:, 10:13].copy()
+
+    def cable_lengths(self) -> np.ndarray:
+        """Current cable lengths (24,) m, actuated first."""
+        return self._cables(self._stacked(self._read()))[1]
+
+    def cable_tensions(self) -> np.ndarray:
+        """Cable tensions (24,) N at the current state, actuated first; >= 0, 0 when slack."""
+        _, length, rate = self._cables(self._stacked(self._read()))
+        return cable_tension(length, rate, self._rest, self._stiffness, self._damping)
+
+    def state(self) -> np.ndarray:
+        """The 96-D state of :mod:`envs.superball.state`."""
+        nodes = self._N @ self._stacked(self._read())
+        return build_state(nodes[:, :3], nodes[:, 3:], self.motor_angles, self._motor_vel)
+
+    def com(self) -> np.ndarray:
+        """Centre of mass (3,) m: the mean of the rod centres (all rods weigh the same)."""
+        return self._read()[:, 0:3].mean(axis=0)
+
+    # ------------------------------------------------------------------ physics step
+    def pre_step(self, dt: float) -> None:
+        """Motor update and cable forces for one physics step of ``dt`` seconds.
+
+        Called by :meth:`World.step` before ``stepSimulation``; PyBullet clears external
+        forces after every step.
+        """
+        self._update_motors(dt)
+        stacked = self._stacked(self._read())
+        d, length, rate = self._cables(stacked)
+        tension = cable_tension(length, rate, self._rest, self._stiffness, self._damping)
+        self._last_tension = tension
+        tmax = tension.max()
+        if tmax > self._max_tension:
+            self._max_tension = float(tmax)
+        gen = self._neg_GT @ ((tension / length)[:, None] * d)  # (12, 3): [F_r; sum s F]
+        torque = (stacked[g.N_RODS :, :3, None] * gen[g.N_RODS :, None, :]).reshape(
+            g.N_RODS, 9
+        ) @ _EPS
+        forces, torques = gen[: g.N_RODS].tolist(), torque.tolist()
+        com = stacked[: g.N_RODS, :3].tolist()
+        c, world_frame = self._client, pb.WORLD_FRAME
+        for body, f, t, x in zip(self._body_ids, forces, torques, com, strict=True):
+            pb.applyExternalForce(body, -1, f, x, world_frame, physicsClientId=c)
+            pb.applyExternalTorque(body, -1, t, world_frame, physicsClientId=c)
+
+    # ------------------------------------------------------------------ placement
+    def set_node_configuration(
+        self, nodes: np.ndarray, node_velocities: np.ndarray | None = None
+    ) -> None:
+        """Put the rods at the poses given by their end positions (12, 3) (rod lengths are
+        taken from the rods, not from ``nodes``) with optional node velocities (12, 3)."""
+        nodes = np.asarray(nodes, dtype=np.float64)
+        if nodes.shape != (g.N_NODES, 3) or not np.isfinite(nodes).all():
+            raise ValueError(f"nodes must be a finite (12, 3) array, got shape {nodes.shape}")
+        centres, quats = self._poses_from_nodes(nodes)
+        if node_velocities is None:
+            lin = np.zeros((g.N_RODS, 3))
+            ang = np.zeros((g.N_RODS, 3))
+        else:
+            nv = np.asarray(node_velocities, dtype=np.float64)
+            e0, e1 = nv[g.RODS[:, 0]], nv[g.RODS[:, 1]]
+            lin = 0.5 * (e0 + e1)
+            axes = nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]
+            axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+            # w = a x (v1 - v0) / (2h): the spin about the axis is not observable from nodes
+            ang = np.cross(axes, e1 - e0) / (2.0 * self._h)
+        c = self._client
+        for i, body in enumerate(self._body_ids):
+            pb.resetBasePositionAndOrientation(
+                body, centres[i].tolist(), quats[i].tolist(), physicsClientId=c
+            )
+            pb.resetBaseVelocity(body, lin[i].tolist(), ang[i].tolist(), physicsClientId=c)
+
+    def place_on_face(
+        self,
+        face: int,
+        xy: tuple[float, float] = (0.0, 0.0),
+        motor_angles: np.ndarray | None = None,
+    ) -> None:
+        """Put the robot at rest on ring face ``face`` (0..5, index into
+        ``geometry.RING_FACES``) at ground position ``xy``, heading +x, on the world's terrain.
+
+        The settled equilibrium for (params, physics step, gravity, motor angles) is computed
+        once per process and cached (:mod:`envs.superball.equilibrium`).  ``motor_angles``
+        defaults to ``params.initial_motor_angle`` for every motor.
+        """
+        from envs.superball.equilibrium import place_configuration, settled_configuration
+
+        if isinstance(face, bool) or not isinstance(face, (int, np.integer)) or not (
+            0 <= int(face) < len(g.RING_FACES)
+        ):
+            raise ValueError(f"face must be an int in 0..5, got {face!r}")
+        if motor_angles is None:
+            theta = np.full(g.N_ACTUATED, self.params.initial_motor_angle)
+        else:
+            theta = self._check_angles(motor_angles, clip=False)
+        eq = settled_configuration(
+            self.params, self.world.physics_dt, float(np.linalg.norm(self.world.gravity)),
+            int(face), tuple(theta.tolist()),
+        )
+        nodes = place_configuration(eq, self.world, xy)
+        self.set_node_configuration(nodes)
+        self.reset_motors(theta)
+
+    # ------------------------------------------------------------------ snapshots
+    def get_internal_state(self) -> dict[str, Any]:
+        """The robot's own (non-PyBullet) state: motors and tension records."""
+        return {
+            "rest": self._rest.copy(), "target": self._target.copy(),
+            "motor_vel": self._motor_vel.copy(), "last_tension": self._last_tension.copy(),
+            "max_tension": self._max_tension,
+        }
+
+    def set_internal_state(self, s: dict[str, Any]) -> None:
+        """Inverse of :meth:`get_internal_state`."""
+        self._rest[:] = s["rest"]
+        self._target[:] = s["target"]
+        self._motor_vel[:] = s["motor_vel"]
+        self._last_tension = s["last_tension"].copy()
+        self._max_tension = s["max_tension"]

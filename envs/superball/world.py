@@ -1,0 +1,229 @@
+"""The PyBullet world SUPERball robots live in: one client, a terrain, gravity, the step.
+
+Terrains (paper, Section V.B, Table I): ``flat``; ``hilly`` with 0.1 m hills (a heightfield);
+``uphill`` / ``downhill``, planes sloped by 0.1 rad along +x (the heading).  Several robots can
+share one world: :meth:`World.step` applies every robot's motor update and cable forces, then
+advances PyBullet once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pybullet as pb
+
+if TYPE_CHECKING:
+    from envs.superball.robot import SuperBallRobot
+
+TERRAINS = ("flat", "hilly", "uphill", "downhill")
+
+STANDARD_GRAVITY = 9.81  # m/s^2 (NTRT uses 9.81)
+#: Physics step (s).  Chosen in tests/envs/test_physics.py: the largest step that keeps a
+#: resting robot at rest and whose halving moves a fixed cable sequence's result by < 5 %.
+DEFAULT_PHYSICS_DT = 0.001
+HILL_HEIGHT = 0.1  # m, peak to trough (paper, Table I "hilly": 0.1 m hills)
+HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper gives none)
+HILL_GRID = 0.1  # m, heightfield cell size
+HILL_EXTENT = (-30.0, 70.0, -30.0, 30.0)  # m, x_min, x_max, y_min, y_max of the heightfield
+SLOPE = 0.1  # rad (paper, Table I "uphill"/"downhill": 0.1 rad slopes)
+SOLVER_ITERATIONS = 50  # PyBullet's default; contacts only (the cables are explicit forces)
+
+
+@dataclass(frozen=True)
+class _Heightfield:
+    """A regular grid of heights and the triangles Bullet builds from it."""
+
+    x0: float
+    y0: float
+    cell: float
+    heights: np.ndarray  # (ny, nx), heights[j, i] at (x0 + i cell, y0 + j cell)
+
+    def height(self, x: float, y: float) -> float:
+        """Exact height of Bullet's triangulation: each cell is split along the diagonal from
+        (i+1, j) to (i, j+1) (btHeightfieldTerrainShape's default)."""
+        ny, nx = self.heights.shape
+        u = min(max((x - self.x0) / self.cell, 0.0), nx - 1.000001)
+        v = min(max((y - self.y0) / self.cell, 0.0), ny - 1.000001)
+        i, j = int(u), int(v)
+        fu, fv = u - i, v - j
+        h = self.heights
+        if fu + fv <= 1.0:
+            return float(h[j, i] + fu * (h[j, i + 1] - h[j, i]) + fv * (h[j + 1, i] - h[j, i]))
+        return float(
+            h[j + 1, i + 1]
+            + (1.0 - fu) * (h[j + 1, i] - h[j + 1, i + 1])
+            + (1.0 - fv) * (h[j, i + 1] - h[j + 1, i + 1])
+        )
+
+
+def hill_height(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Smooth hills, 0 to HILL_HEIGHT m, 0 at the origin: ``H/2 (1 - cos kx cos ky)``."""
+    k = 2.0 * math.pi / HILL_WAVELENGTH
+    return 0.5 * HILL_HEIGHT * (1.0 - np.cos(k * x) * np.cos(k * y))
+
+
+class World:
+    """One PyBullet client holding a terrain and any number of robots.
+
+    Parameters
+    ----------
+    terrain: ``"flat"``, ``"hilly"``, ``"uphill"`` or ``"downhill"``.
+    gravity_scale: multiple of standard gravity (Table I uses 0.1, 0.5, 2).
+    physics_dt: physics step in s.
+    gui: open PyBullet's GUI instead of a headless (DIRECT) client.
+    """
+
+    def __init__(
+        self,
+        terrain: str = "flat",
+        gravity_scale: float = 1.0,
+        physics_dt: float = DEFAULT_PHYSICS_DT,
+        gui: bool = False,
+    ) -> None:
+        if terrain not in TERRAINS:
+            raise ValueError(f"terrain must be one of {TERRAINS}, got {terrain!r}")
+        if not (np.isfinite(gravity_scale) and gravity_scale >= 0.0):
+            raise ValueError(f"gravity_scale must be finite and >= 0, got {gravity_scale!r}")
+        if not (np.isfinite(physics_dt) and 0.0 < physics_dt <= 0.02):
+            raise ValueError(f"physics_dt must be in (0, 0.02] s, got {physics_dt!r}")
+        self.terrain = terrain
+        self.gravity_scale = float(gravity_scale)
+        self.physics_dt = float(physics_dt)
+        self.gui = bool(gui)
+        self.time = 0.0
+        self.robots: list[SuperBallRobot] = []
+        self._heightfield: _Heightfield | None = None
+        self._slope = {"uphill": SLOPE, "downhill": -SLOPE}.get(terrain, 0.0)
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        c = self.client
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics_dt, numSolverIterations=SOLVER_ITERATIONS,
+            deterministicOverlappingPairs=1, physicsClientId=c,
+        )
+        pb.setGravity(*self.gravity.tolist(), physicsClientId=c)
+        self.ground_id = self._create_terrain()
+
+    # ------------------------------------------------------------------ terrain
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity vector (3,) m/s^2, world frame (z up)."""
+        return np.array([0.0, 0.0, -STANDARD_GRAVITY * self.gravity_scale])
+
+    def _create_terrain(self) -> int:
+        c = self.client
+        if self.terrain == "hilly":
+            x0, x1, y0, y1 = HILL_EXTENT
+            nx = int(round((x1 - x0) / HILL_GRID)) + 1
+            ny = int(round((y1 - y0) / HILL_GRID)) + 1
+            xs, ys = x0 + HILL_GRID * np.arange(nx), y0 + HILL_GRID * np.arange(ny)
+            heights = hill_height(xs[None, :], ys[:, None])
+            self._heightfield = _Heightfield(x0, y0, HILL_GRID, heights)
+            shape = pb.createCollisionShape(
+                pb.GEOM_HEIGHTFIELD, meshScale=[HILL_GRID, HILL_GRID, 1.0],
+                heightfieldData=heights.ravel().tolist(), numHeightfieldRows=nx,
+                numHeightfieldColumns=ny, physicsClientId=c,
+            )
+            # Bullet centres the grid on its AABB: shift it back to world coordinates.
+            centre = [0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (heights.min() + heights.max())]
+            body = pb.createMultiBody(0, shape, basePosition=centre, physicsClientId=c)
+        else:
+            normal = [-math.sin(self._slope), 0.0, math.cos(self._slope)]
+            shape = pb.createCollisionShape(pb.GEOM_PLANE, planeNormal=normal, physicsClientId=c)
+            body = pb.createMultiBody(0, shape, physicsClientId=c)
+        pb.changeDynamics(
+            body, -1, lateralFriction=self._ground_friction(), rollingFriction=0.0,
+            spinningFriction=0.0, restitution=0.0, physicsClientId=c,
+        )
+        return body
+
+    @staticmethod
+    def _ground_friction() -> float:
+        """Bullet multiplies the two bodies' friction coefficients; pick the ground's so
+        that rod-ground contacts get NTRT's effective 0.5 (with NTRT's rod friction)."""
+        from envs.superball.params import NORMAL
+
+        return NORMAL.ground_friction / NORMAL.rod_friction
+
+    def ground_height(self, x: float, y: float) -> float:
+        """Terrain height (m) at world (x, y)."""
+        if self._heightfield is not None:
+            return self._heightfield.height(float(x), float(y))
+        return math.tan(self._slope) * float(x)
+
+    def ground_normal(self, x: float, y: float) -> np.ndarray:
+        """Unit upward normal (3,) of the terrain at (x, y) (smooth hills: analytic)."""
+        if self._heightfield is not None:
+            k = 2.0 * math.pi / HILL_WAVELENGTH
+            a = 0.5 * HILL_HEIGHT * k
+            gx = a * math.sin(k * x) * math.cos(k * y)
+            gy = a * math.cos(k * x) * math.sin(k * y)
+        else:
+            gx, gy = math.tan(self._slope), 0.0
+        n = np.array([-gx, -gy, 1.0])
+        return n / np.linalg.norm(n)
+
+    # ------------------------------------------------------------------ robots and stepping
+    def add_robot(self, robot: SuperBallRobot) -> None:
+        """Register ``robot`` so that :meth:`step` drives it (idempotent)."""
+        if robot.world is not self:
+            raise ValueError("robot was built in another World")
+        if not any(r is robot for r in self.robots):
+            self.robots.append(robot)
+
+    def step(self) -> None:
+        """One physics step: every robot's motors and cable forces, then PyBullet."""
+        dt = self.physics_dt
+        for robot in self.robots:
+            robot.pre_step(dt)
+        pb.stepSimulation(physicsClientId=self.client)
+        self.time += dt
+
+    def step_for(self, seconds: float) -> int:
+        """Step for ``seconds`` (rounded to whole physics steps); returns the step count."""
+        if not (np.isfinite(seconds) and seconds >= 0.0):
+            raise ValueError(f"seconds must be finite and >= 0, got {seconds!r}")
+        n = int(round(seconds / self.physics_dt))
+        for _ in range(n):
+            self.step()
+        return n
+
+    # ------------------------------------------------------------------ snapshots
+    def save_state(self) -> tuple[int, float, list[dict[str, Any]]]:
+        """Snapshot of the whole simulator (PyBullet state, time, every robot's motors).
+
+        Each token holds a PyBullet in-memory state; free it with :meth:`discard_state`
+        when no longer needed.
+        """
+        sid = pb.saveState(physicsClientId=self.client)
+        return sid, self.time, [r.get_internal_state() for r in self.robots]
+
+    def restore_state(self, token: tuple[int, float, list[dict[str, Any]]]) -> None:
+        """Return bit-for-bit to a :meth:`save_state` snapshot of this world."""
+        sid, t, robots = token
+        if len(robots) != len(self.robots):
+            raise ValueError(
+                f"snapshot holds {len(robots)} robots but the world has {len(self.robots)}"
+            )
+        pb.restoreState(stateId=sid, physicsClientId=self.client)
+        self.time = t
+        for robot, s in zip(self.robots, robots, strict=True):
+            robot.set_internal_state(s)
+
+    def discard_state(self, token: tuple[int, float, list[dict[str, Any]]]) -> None:
+        """Free the PyBullet memory of a snapshot (it can no longer be restored)."""
+        pb.removeState(token[0], physicsClientId=self.client)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self.client >= 0 and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = -1
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
