@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as pb
+from scipy.linalg.lapack import dposv as _dposv
 
 from envs.superball import geometry as g
 from envs.superball.params import NORMAL, SuperBallParams
@@ -107,7 +108,26 @@ class SuperBallRobot:
         self._damping = np.full(g.N_CABLES, params.cable_damping)
         self._qz_h = _QZ * self._h
         self._ez_h = _EZ * self._h
-        self._eps_h = _EPS * self._h
+        # NTRT's rods are solid cylinders (Bullet's capsule inertia is a box approximation).
+        self._inertia_t = params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
+        self._inertia_a = 0.5 * params.rod_mass * params.rod_radius**2
+
+        # Implicit damping (see pre_step).  Cable ends e = 0..47 (first ends, then second
+        # ends): lever rows rho_e = s_e h a_rod(e) = _S_ends @ (h a), and the scatter of the
+        # scaled Jacobian rows [sign n / sqrt(m), sign (rho x n) / sqrt(I)] into J M^-1/2.
+        ends = np.concatenate([g.CABLES[:, 0], g.CABLES[:, 1]])
+        self._S_ends = n_mat[ends, g.N_RODS :]
+        sign = np.repeat([-1.0, 1.0], g.N_CABLES)[:, None]
+        self._end_scale = np.concatenate(
+            [np.repeat(sign / np.sqrt(params.rod_mass), 3, axis=1),
+             np.repeat(sign / np.sqrt(self._inertia_t), 3, axis=1)], axis=1
+        )
+        rows = np.tile(np.arange(g.N_CABLES), 2)
+        cols = 6 * node_rod[ends]
+        self._jac_index = (
+            (rows[:, None] * 6 * g.N_RODS + cols[:, None] + np.arange(6)[None, :]).ravel()
+        )
+        self._jac = np.zeros((g.N_CABLES, 6 * g.N_RODS))
 
         self._body_ids = self._create_bodies()
         self._rest = np.empty(g.N_CABLES)
@@ -142,7 +162,9 @@ class SuperBallRobot:
             pb.changeDynamics(
                 body, -1, lateralFriction=p.rod_friction, rollingFriction=p.rolling_friction,
                 spinningFriction=0.0, restitution=p.restitution, linearDamping=0.0,
-                angularDamping=0.0, physicsClientId=c,
+                angularDamping=0.0,
+                localInertiaDiagonal=[self._inertia_t, self._inertia_t, self._inertia_a],
+                physicsClientId=c,
             )
             ids.append(body)
         return ids
@@ -300,16 +322,48 @@ class SuperBallRobot:
         return self._read()[:, 0:3].mean(axis=0)
 
     # ------------------------------------------------------------------ physics step
+    def _step_tension(
+        self, stacked: np.ndarray, d: np.ndarray, length: np.ndarray, rate: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """Tensions (24,) for one physics step: the cable law of :func:`cable_tension` with the
+        damping term taken at the end of the step (linearly implicit Euler).
+
+        Explicit damping needs ``dt * c * |J M^-1 J^T| < 2`` (under 1 ms at NTRT's
+        c = 200 N s/m); evaluating ``c dL/dt`` at the step's end velocity is stable at any step.
+        With ``A = J M^-1 J^T`` (cable-space inverse mass; gravity moves all ends alike and
+        drops out) the end rate is ``dL/dt + dt A (-T_s - T_d)``, so for the taut cables
+        ``(1/c + dt A) T_d = dL/dt - dt A T_s``.  The damping is then clipped to the spring.
+        """
+        spring = self._stiffness * np.maximum(length - self._rest, 0.0)
+        taut = length > self._rest
+        n = d / length[:, None]
+        n2 = np.concatenate((n, n))
+        rho = self._S_ends @ stacked[g.N_RODS :, :3]
+        rxn = (rho[:, :, None] * n2[:, None, :]).reshape(2 * g.N_CABLES, 9) @ _EPS
+        jac = self._jac
+        jac.flat[self._jac_index] = (np.concatenate((n2, rxn), axis=1) * self._end_scale).ravel()
+        a_mat = jac @ jac.T
+        system = dt * a_mat
+        # slack cables: a huge diagonal pins their damping at 0 and keeps the system SPD
+        system.flat[:: g.N_CABLES + 1] += np.where(taut, 1.0 / self._damping, 1e12)
+        rhs = np.where(taut, rate, 0.0)
+        _, damp, info = _dposv(system, rhs, lower=1)
+        if info != 0:
+            raise FloatingPointError(f"implicit cable damping: dposv failed (info={info})")
+        return spring + np.minimum(np.maximum(damp, -spring), spring)
+
     def pre_step(self, dt: float) -> None:
         """Motor update and cable forces for one physics step of ``dt`` seconds.
 
         Called by :meth:`World.step` before ``stepSimulation``; PyBullet clears external
-        forces after every step.
+        forces after every step.  Per rod the cable forces are summed into one force at the
+        centre of mass and one torque ``h a x sum_ends s F``.
         """
         self._update_motors(dt)
         stacked = self._stacked(self._read())
         d, length, rate = self._cables(stacked)
-        tension = cable_tension(length, rate, self._rest, self._stiffness, self._damping)
+        tension = self._step_tension(stacked, d, length, rate, dt)
         self._last_tension = tension
         tmax = tension.max()
         if tmax > self._max_tension:

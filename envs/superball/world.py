@@ -21,9 +21,11 @@ if TYPE_CHECKING:
 TERRAINS = ("flat", "hilly", "uphill", "downhill")
 
 STANDARD_GRAVITY = 9.81  # m/s^2 (NTRT uses 9.81)
-#: Physics step (s).  Chosen in tests/envs/test_physics.py: the largest step that keeps a
-#: resting robot at rest and whose halving moves a fixed cable sequence's result by < 5 %.
-DEFAULT_PHYSICS_DT = 0.001
+#: Physics step (s).  The cable damping is implicit (robot.py), so the limit is the explicit
+#: spring: omega_max dt < 2 with omega_max ~ 123 rad/s, i.e. dt < 16 ms; 10 ms keeps a 1.6x
+#: margin.  tests/envs/test_physics.py checks the margin, that a resting robot stays at rest
+#: and that halving the step moves a fixed cable sequence's result by < 5 % (about 2.5 %).
+DEFAULT_PHYSICS_DT = 0.01
 HILL_HEIGHT = 0.1  # m, peak to trough (paper, Table I "hilly": 0.1 m hills)
 HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper gives none)
 HILL_GRID = 0.1  # m, heightfield cell size
