@@ -4,20 +4,27 @@ KL-constrained LQR update."""
 
 from sb3_mdgps.local.cost import CostDerivatives, QuadraticCost
 from sb3_mdgps.local.dynamics import LinearDynamics
+from sb3_mdgps.local.fit import DynamicsPrior, NIWPrior, fit_dynamics, transition_tuples
 from sb3_mdgps.local.kl import kl_constrained_lqr, kl_penalty, policy_kl
 from sb3_mdgps.local.lqr import NotPositiveDefiniteError, backward_pass, forward_pass, lqr
 from sb3_mdgps.local.policy import LinearGaussianPolicy
+from sb3_mdgps.local.prior import GMMPrior
 
 __all__ = [
     "CostDerivatives",
+    "DynamicsPrior",
+    "GMMPrior",
     "LinearDynamics",
     "LinearGaussianPolicy",
+    "NIWPrior",
     "NotPositiveDefiniteError",
     "QuadraticCost",
     "backward_pass",
+    "fit_dynamics",
     "forward_pass",
     "kl_constrained_lqr",
     "kl_penalty",
     "lqr",
     "policy_kl",
+    "transition_tuples",
 ]

@@ -57,18 +57,27 @@ def batched_cholesky(name: str, a: np.ndarray) -> np.ndarray:
 
 
 def check_psd(name: str, a: np.ndarray, rtol: float = 1e-9) -> None:
-    """Raise a ValueError naming ``name`` if a stack (..., d, d) has a clearly negative
-    eigenvalue (below ``-rtol`` times its largest absolute eigenvalue)."""
+    """Raise a ValueError naming ``name`` if a stack (T, d, d) has a clearly negative
+    eigenvalue (below ``-rtol`` times its largest diagonal entry).
+
+    A Cholesky factorisation of A + rtol·max(diag)·I is the cheap test; eigenvalues are only
+    computed to report a failure.
+    """
+    scale = np.abs(np.diagonal(a, axis1=-2, axis2=-1)).max(axis=-1)
+    jitter = (rtol * scale + 1e-300)[..., None, None] * np.eye(a.shape[-1])
+    try:
+        np.linalg.cholesky(a + jitter)
+        return
+    except np.linalg.LinAlgError:
+        pass
     eig = np.linalg.eigvalsh(a)
-    scale = np.maximum(np.abs(eig).max(axis=-1, keepdims=True), 1e-300)
-    bad = eig < -rtol * scale
-    if np.any(bad):
-        idx = np.argwhere(bad.any(axis=-1))[0]
-        where = "".join(f"[{i}]" for i in idx)
-        raise ValueError(
-            f"{name}{where} is not positive semi-definite "
-            f"(smallest eigenvalue {eig[tuple(idx)][0]:.3g})"
-        )
+    bad = eig[..., 0] < -rtol * scale
+    if a.ndim == 2:
+        raise ValueError(f"{name} is not positive semi-definite (smallest eigenvalue {eig[0]:.3g})")
+    t = int(np.argmax(bad)) if np.any(bad) else int(np.argmin(eig[..., 0]))
+    raise ValueError(
+        f"{name}[{t}] is not positive semi-definite (smallest eigenvalue {eig[t, 0]:.3g})"
+    )
 
 
 def inv_from_cholesky(chol: np.ndarray) -> np.ndarray:
