@@ -148,12 +148,12 @@ def limited_observation(
 
 
 def motor_position_range(params: SuperBallParams) -> tuple[float, float]:
-    """Measuring range (rad) of a motor's position: zero angle up to the commandable maximum.
+    """Measuring range (rad) of a motor's position: the spool's whole range.
 
-    Zero (the longest, 0.95 m rest length) is included because the motors start from
-    wherever the settled resting shape left them, which may lie below the agent's clamp.
+    Wider than the agent's command range: the motors start from ``initial_motor_angle``
+    (NTRT's 0.95 m rest length), which lies below it.
     """
-    return min(0.0, params.motor_min_angle), params.motor_max_angle
+    return params.spool_min_angle, params.spool_max_angle
 
 
 def observation_bounds(mode: str, params: SuperBallParams) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,379 @@
+"""``SuperBall-v0``: the SUPERball tensegrity robot rolling along +x (paper, Secs. III.A, V).
+
+One control step is 0.1 s (10 Hz) of simulated time; the registered episode is 600 steps
+(60 s, Table I).  The action is 12 motor targets in [-1, 1] (:mod:`envs.superball.actions`,
++1 = most contracted cable); the reward is the centre of mass's displacement along the
+heading +x during the step, so the return is the distance rolled in metres.
+
+The env also implements the MDGPS environment protocol (``n_conditions``, ``snapshot``,
+``reset(options={"condition": i} | {"snapshot": s})``, ``info["state"]``, ``cost``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pybullet as pb
+from gymnasium import spaces
+
+from envs.superball import render as rendering
+from envs.superball.actions import action_to_motor_angles
+from envs.superball.cost import DEFAULT_ACTION_WEIGHT, DEFAULT_VELOCITY_WEIGHT, VelocityCost
+from envs.superball.geometry import N_ACTUATED, N_NODES, RING_FACES
+from envs.superball.params import ROBOTS, SuperBallParams
+from envs.superball.robot import SuperBallRobot
+from envs.superball.scenarios import Scenario, make_scenario
+from envs.superball.sensors import (
+    SensorNoise,
+    check_observation_mode,
+    end_cap_sensor_mask,
+    full_observation,
+    limited_observation,
+    observation_bounds,
+)
+from envs.superball.state import MOTOR_POS, NODE_POS, NODE_VEL
+from envs.superball.world import World
+
+#: s, control period (10 Hz, Sec. V.A).
+CONTROL_DT = 0.1
+#: Number of initial conditions: the six ring faces (Sec. V).
+N_CONDITIONS = len(RING_FACES)
+_RESET_OPTIONS = ("face", "condition", "snapshot")
+#: m, height the robot is lifted to between episodes, far clear of any terrain.
+_CLEAR_HEIGHT = 100.0
+
+
+@dataclass(frozen=True)
+class _EnvSnapshot:
+    """Everything needed to continue an episode bit-for-bit."""
+
+    world_token: Any
+    rng_state: dict[str, Any]
+    face: int
+    start_com: np.ndarray
+    com: np.ndarray
+    node_vel: np.ndarray
+    observation: np.ndarray
+    held_targets: np.ndarray
+
+
+class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Gymnasium env of SUPERball in PyBullet.
+
+    Args:
+        observation_mode: ``"full"`` (36-D), ``"limited"`` (12-D accelerometers) or
+            ``"state"`` (96-D); see :mod:`envs.superball.sensors`.
+        scenario: a preset of :data:`envs.superball.scenarios.PRESETS` (Table I rows).
+        terrain, gravity_scale, robot, failed_end_cap, obs_noise, obs_dropout: override the
+            preset's field (``None`` keeps the preset's value).  ``failed_end_cap`` (0..11):
+            that end cap's sensors read as dropped and its motor ignores the commands,
+            holding the commandable angle nearest its reset angle (the motors start below
+            the command range, and the robot clips targets into it).
+        velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
+        physics_dt: physics step (s); ``None`` takes the world's default.
+        safe_actions: replace each action by its nearest safe action (Sec. IV.A) with
+            ``envs.safety.load_default_projector``.
+        render_mode: ``None``, ``"rgb_array"`` (offscreen, camera following the robot) or
+            ``"human"`` (PyBullet GUI).
+        render_width, render_height: image size of ``"rgb_array"`` (pixels).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}
+
+    def __init__(
+        self,
+        observation_mode: str = "full",
+        scenario: str = "normal",
+        *,
+        terrain: str | None = None,
+        gravity_scale: float | None = None,
+        robot: str | None = None,
+        failed_end_cap: int | None = None,
+        obs_noise: float | None = None,
+        obs_dropout: float | None = None,
+        velocity_weight: float = DEFAULT_VELOCITY_WEIGHT,
+        action_weight: float = DEFAULT_ACTION_WEIGHT,
+        physics_dt: float | None = None,
+        safe_actions: bool = False,
+        render_mode: str | None = None,
+        render_width: int = rendering.DEFAULT_WIDTH,
+        render_height: int = rendering.DEFAULT_HEIGHT,
+    ) -> None:
+        super().__init__()
+        self.observation_mode = check_observation_mode(observation_mode)
+        self.scenario: Scenario = make_scenario(
+            scenario,
+            terrain=terrain,
+            gravity_scale=gravity_scale,
+            robot=robot,
+            failed_end_cap=failed_end_cap,
+            obs_noise=obs_noise,
+            obs_dropout=obs_dropout,
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r}; valid modes: None, "
+                + ", ".join(self.metadata["render_modes"])
+            )
+        for name, size in (("render_width", render_width), ("render_height", render_height)):
+            if not (isinstance(size, int) and size > 0):
+                raise ValueError(f"{name} must be a positive int, got {size!r}")
+        self.render_mode = render_mode
+        self._render_size = (render_width, render_height)
+        self.params: SuperBallParams = ROBOTS[self.scenario.robot]
+        self.n_conditions = N_CONDITIONS
+        self._cost = VelocityCost(velocity_weight=velocity_weight, action_weight=action_weight)
+
+        world_kwargs: dict[str, Any] = {
+            "terrain": self.scenario.terrain,
+            "gravity_scale": self.scenario.gravity_scale,
+            "gui": render_mode == "human",
+        }
+        if physics_dt is not None:
+            world_kwargs["physics_dt"] = physics_dt
+        self.world = World(**world_kwargs)
+        self.robot = SuperBallRobot(self.world, self.params)
+        self._gravity = np.asarray(self.world.gravity, dtype=np.float64)
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(N_ACTUATED,), dtype=np.float32)
+        low, high = observation_bounds(self.observation_mode, self.params)
+        self.observation_space = spaces.Box(
+            low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+        )
+        self._failed_mask = end_cap_sensor_mask(self.observation_mode, self.scenario.failed_end_cap)
+        self._sensors = SensorNoise(
+            low,
+            high,
+            noise=self.scenario.obs_noise,
+            dropout=self.scenario.obs_dropout,
+            frozen=self._failed_mask,
+        )
+
+        self.safe_actions = bool(safe_actions)
+        self._projector = self._load_projector() if self.safe_actions else None
+
+        # Episode bookkeeping, set by reset().
+        self._face = -1
+        self._start_com = np.zeros(3)
+        self._com = np.zeros(3)
+        self._node_vel = np.zeros((N_NODES, 3))
+        self._observation: np.ndarray | None = None
+        self._held_targets = np.zeros(N_ACTUATED)
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset onto a ring face, or continue from a snapshot.
+
+        ``options``: ``{"face": i}`` or ``{"condition": i}`` (0..5) puts the robot at rest on
+        ring face i; ``{"snapshot": s}`` restores :meth:`snapshot`'s ``s`` bit-for-bit (its
+        noise generator too, unless ``seed`` is given as well).  With neither, the face is
+        drawn from the env's ``np_random``.
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(_RESET_OPTIONS))
+        if unknown:
+            raise ValueError(
+                f"unknown reset options {unknown}; valid options: {', '.join(_RESET_OPTIONS)}"
+            )
+        if "snapshot" in options:
+            if "face" in options or "condition" in options:
+                raise ValueError(
+                    "reset options 'snapshot' and 'face'/'condition' exclude each other"
+                )
+            self._restore(options["snapshot"], keep_rng=seed is not None)
+            return self._observation_out(), self._info()
+
+        face = self._face_from_options(options)
+        self._drop_contacts()
+        self.robot.place_on_face(face)
+        self._face = face
+        state = self.robot.state()
+        self._com = self.robot.com()
+        self._start_com = self._com.copy()
+        self._node_vel = state[NODE_VEL].reshape(N_NODES, 3)
+        self._held_targets = np.clip(
+            self.robot.motor_targets, self.params.motor_min_angle, self.params.motor_max_angle
+        )
+        # A resting robot: zero acceleration.
+        self._observation = self._sensors(
+            self._clean_observation(state, np.zeros((N_NODES, 3))), None, self.np_random
+        )
+        return self._observation_out(), self._info(state)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Command the motors, simulate 0.1 s, and read the sensors."""
+        if self._observation is None:
+            raise RuntimeError("call reset() before step()")
+        a = self._check_action(action)
+        projection_distance = 0.0
+        if self._projector is not None:
+            a, projection_distance = self._projector.project(a)
+            a = np.asarray(a, dtype=np.float64)
+        targets = action_to_motor_angles(a, self.params)
+        cap = self.scenario.failed_end_cap
+        if cap is not None:  # the failed end cap's motor ignores its command
+            targets[cap] = self._held_targets[cap]
+        self.robot.set_motor_targets(targets)
+        self.world.step_for(CONTROL_DT)
+
+        state = self.robot.state()
+        if not np.isfinite(state).all():
+            raise RuntimeError(
+                "the simulation diverged (non-finite state); physics_dt "
+                f"{self.world.physics_dt} s may be too large"
+            )
+        node_vel = state[NODE_VEL].reshape(N_NODES, 3)
+        # Mean acceleration over the control period: the accelerometers' box filter.
+        node_acc = (node_vel - self._node_vel) / CONTROL_DT
+        com = self.robot.com()
+        reward = float(com[0] - self._com[0])
+        self._com, self._node_vel = com, node_vel
+        self._observation = self._sensors(
+            self._clean_observation(state, node_acc), self._observation, self.np_random
+        )
+        info = self._info(state)
+        info["action_projected"] = a.astype(np.float32)
+        info["projection_distance"] = float(projection_distance)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation_out(), reward, False, False, info
+
+    def render(self) -> np.ndarray | None:
+        """An RGB image (``"rgb_array"``) or a GUI camera update (``"human"``)."""
+        if self.render_mode == "rgb_array":
+            return rendering.render_rgb(self.world.client, self._com, *self._render_size)
+        if self.render_mode == "human":
+            rendering.follow_camera(self.world.client, self._com)
+        return None
+
+    def close(self) -> None:
+        world = getattr(self, "world", None)
+        if world is not None:
+            world.close()
+            self.world = None  # type: ignore[assignment]
+
+    # ------------------------------------------------------------------ MDGPS protocol
+    def snapshot(self) -> _EnvSnapshot:
+        """The full simulator and episode state; restore with ``reset(options={"snapshot": s})``.
+
+        Valid within this env instance.
+        """
+        if self._observation is None:
+            raise RuntimeError("call reset() before snapshot()")
+        return _EnvSnapshot(
+            world_token=self.world.save_state(),
+            rng_state=self.np_random.bit_generator.state,
+            face=self._face,
+            start_com=self._start_com.copy(),
+            com=self._com.copy(),
+            node_vel=self._node_vel.copy(),
+            observation=self._observation.copy(),
+            held_targets=self._held_targets.copy(),
+        )
+
+    def cost(self, X: np.ndarray, U: np.ndarray):
+        """MDGPS cost ``(l, lx, lu, lxx, luu, lux)`` of states (T, 96) and actions (T, 12):
+        negative heading velocity of the centre of mass (weighted) plus an action penalty;
+        see :class:`envs.superball.cost.VelocityCost`."""
+        return self._cost(X, U)
+
+    # ------------------------------------------------------------------ helpers
+    def _restore(self, snap: Any, keep_rng: bool) -> None:
+        if not isinstance(snap, _EnvSnapshot):
+            raise ValueError(
+                "options['snapshot'] must come from this env's snapshot(), got "
+                f"{type(snap).__name__}"
+            )
+        # A snapshot taken right after a reset holds no contacts: drop the current ones too.
+        self._drop_contacts()
+        self.world.restore_state(snap.world_token)
+        if not keep_rng:
+            self.np_random.bit_generator.state = snap.rng_state
+        self._face = snap.face
+        self._start_com = snap.start_com.copy()
+        self._com = snap.com.copy()
+        self._node_vel = snap.node_vel.copy()
+        self._observation = snap.observation.copy()
+        self._held_targets = snap.held_targets.copy()
+
+    def _drop_contacts(self) -> None:
+        """Forget the previous episode's contacts before placing the robot.
+
+        PyBullet keeps contact manifolds, with their warm-start impulses, across teleports, so
+        without this a reset would depend on the episode before it.  Lifting the robot clear
+        of the ground and running collision detection drops them: every reset then matches a
+        fresh env's, and a restored snapshot gets back exactly the contacts it held.
+        """
+        lifted = self.robot.node_positions() + np.array([0.0, 0.0, _CLEAR_HEIGHT])
+        self.robot.set_node_configuration(lifted)
+        pb.performCollisionDetection(physicsClientId=self.world.client)
+
+    def _face_from_options(self, options: dict[str, Any]) -> int:
+        given = {k: options[k] for k in ("face", "condition") if k in options}
+        if not given:
+            return int(self.np_random.integers(N_CONDITIONS))
+        values = set()
+        for key, value in given.items():
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or not (0 <= value < N_CONDITIONS)
+            ):
+                raise ValueError(
+                    f"reset option {key!r} must be an int in 0..{N_CONDITIONS - 1}, got {value!r}"
+                )
+            values.add(int(value))
+        if len(values) > 1:
+            raise ValueError(f"reset options 'face' and 'condition' disagree: {given}")
+        return values.pop()
+
+    def _check_action(self, action: np.ndarray) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (N_ACTUATED,):
+            raise ValueError(f"action must have shape ({N_ACTUATED},), got {a.shape}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise ValueError(
+                f"action has non-finite entries at indices {bad.tolist()}: {a[bad].tolist()}"
+            )
+        return np.clip(a, -1.0, 1.0)
+
+    def _clean_observation(self, state: np.ndarray, node_acc: np.ndarray) -> np.ndarray:
+        if self.observation_mode == "state":
+            return state
+        node_pos = state[NODE_POS].reshape(N_NODES, 3)  # centred: only differences matter
+        if self.observation_mode == "full":
+            node_vel = state[NODE_VEL].reshape(N_NODES, 3)
+            return full_observation(state[MOTOR_POS], node_pos, node_vel)
+        return limited_observation(node_pos, node_acc, self._gravity)
+
+    def _observation_out(self) -> np.ndarray:
+        assert self._observation is not None
+        return self._observation.astype(np.float32)
+
+    def _info(self, state: np.ndarray | None = None) -> dict[str, Any]:
+        if state is None:
+            state = self.robot.state()
+        return {
+            "state": state,
+            "distance": float(self._com[0] - self._start_com[0]),
+            "com": self._com.copy(),
+            "max_tension": float(self.robot.max_tension_since_reset),
+            "face": self._face,
+        }
+
+    def _load_projector(self):
+        try:
+            from envs.safety import load_default_projector
+        except ImportError as exc:
+            raise ImportError(
+                "safe_actions=True needs envs.safety.load_default_projector, which is not "
+                f"available ({exc})"
+            ) from exc
+        return load_default_projector(self.params)
