@@ -45,11 +45,10 @@ class SuperBallParams:
     tension_cap: float = 400.0  # N, NTRT: a motor stops reeling in above this tension
     spool_min_angle: float = 0.0  # rad, NTRT's motor range (0.95 m rest length)
     spool_max_angle: float = 45.0  # rad, NTRT's motor range (0.545 m rest length)
-    #: rad; every motor's angle at reset: NTRT's start, 0.95 m, outside the agent's clamp
-    #: [motor_min_angle, motor_max_angle], which the first command moves into.  From here,
-    #: the other motors left at 0, pulling a ring face's one actuated cable to 40 rad tips
-    #: the robot onto the next face (tests/envs/test_physics.py); from 7.5 rad it does not.
-    initial_motor_angle: float = 0.0
+    #: rad; every motor's angle at reset: the most relaxed setting the agent can command,
+    #: so that a reset robot holding action -1 is at rest.  (From NTRT's 0 rad start, 0.95 m,
+    #: one ring-face cable pulled to 40 rad flops the robot; from 7.5 rad it takes 45 rad.)
+    initial_motor_angle: float = 7.5
 
     # --- safety (Section IV.A) ----------------------------------------------------
     safe_tension_limit: float = 250.0  # N, HW safety limit used for the safe-action set

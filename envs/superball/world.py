@@ -28,8 +28,8 @@ STANDARD_GRAVITY = 9.81  # m/s^2 (NTRT uses 9.81)
 DEFAULT_PHYSICS_DT = 0.01
 HILL_HEIGHT = 0.1  # m, peak to trough (paper, Table I "hilly": 0.1 m hills)
 HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper gives none)
-HILL_GRID = 0.1  # m, heightfield cell size
-HILL_EXTENT = (-30.0, 70.0, -30.0, 30.0)  # m, x_min, x_max, y_min, y_max of the heightfield
+HILL_GRID = 0.2  # m, heightfield cell size (10 cells a wavelength: facets within 3 mm)
+HILL_EXTENT = (-20.0, 60.0, -20.0, 20.0)  # m, x_min, x_max, y_min, y_max of the heightfield
 SLOPE = 0.1  # rad (paper, Table I "uphill"/"downhill": 0.1 rad slopes)
 SOLVER_ITERATIONS = 50  # PyBullet's default; contacts only (the cables are explicit forces)
 

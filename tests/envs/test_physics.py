@@ -1,0 +1,461 @@
+"""Physics of the SUPERball robot and world: cable law, stability, accuracy, invariants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from envs.superball import geometry as g
+from envs.superball.equilibrium import settled_configuration
+from envs.superball.params import HEAVY, NORMAL
+from envs.superball.robot import SuperBallRobot, cable_tension
+from envs.superball.state import STATE_DIM
+from envs.superball.world import DEFAULT_PHYSICS_DT, TERRAINS, World
+
+#: The reference's flop trial: NTRT's motor range, every motor starting at 0 rad (0.95 m).
+FULL_RANGE = NORMAL.replace(motor_min_angle=0.0, initial_motor_angle=0.0)
+PULL = 40.0  # rad, the agent clamp's most contracted setting
+
+
+def _inertia_t(params=NORMAL) -> float:
+    return params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
+
+
+def _kinetic_energy(robot: SuperBallRobot) -> float:
+    lin, ang = robot.rod_velocities()
+    return float(0.5 * robot.params.rod_mass * (lin**2).sum()
+                 + 0.5 * _inertia_t(robot.params) * (ang**2).sum())
+
+
+def _ground_face(robot: SuperBallRobot) -> int | None:
+    low = set(np.argsort(robot.node_positions()[:, 2])[:3].tolist())
+    return next((i for i, (nodes, _) in enumerate(g.RING_FACES) if set(nodes) == low), None)
+
+
+def _flop(world: World, robot: SuperBallRobot, face: int, pull_s=2.5, relax_s=1.5) -> None:
+    """Pull ring face ``face``'s actuated cable to PULL, then relax it (others at 0)."""
+    theta = np.zeros(12)
+    theta[g.RING_FACES[face][1]] = PULL
+    robot.set_motor_targets(theta)
+    world.step_for(pull_s)
+    robot.set_motor_targets(np.zeros(12))
+    world.step_for(relax_s)
+
+
+# ---------------------------------------------------------------------- the cable law
+def test_cable_law_analytic():
+    k, c = np.full(5, 1000.0), np.full(5, 200.0)
+    rest = np.full(5, 1.0)
+    length = np.array([0.9, 1.1, 1.1, 1.1, 1.1])
+    rate = np.array([5.0, 0.0, 0.2, 10.0, -10.0])
+    t = cable_tension(length, rate, rest, k, c)
+    # slack -> 0 whatever the rate; 100 N spring; +40 N damping; damping clipped to +-100 N
+    np.testing.assert_allclose(t, [0.0, 100.0, 140.0, 200.0, 0.0])
+
+
+def test_cable_law_never_negative():
+    rng = np.random.default_rng(0)
+    length = rng.uniform(0.5, 1.5, 10_000)
+    rate = rng.normal(0.0, 5.0, 10_000)
+    t = cable_tension(length, rate, np.ones(10_000), np.full(10_000, 3000.0),
+                      np.full(10_000, 200.0))
+    assert (t >= 0).all() and (t[length <= 1.0] == 0).all()
+    assert (t <= 2 * 3000.0 * np.maximum(length - 1.0, 0) + 1e-9).all()
+
+
+def _rod_jacobian_fd(robot: SuperBallRobot) -> np.ndarray:
+    """dL/d(twist) (24, 36) by central differences of the cable lengths, from rod poses."""
+    centres, quats = robot.rod_poses()
+    axes = np.array([np.reshape(pb.getMatrixFromQuaternion(q.tolist()), (3, 3))[:, 2]
+                     for q in quats])
+    h = 0.5 * robot.params.rod_length
+    node_rod, node_end = g.node_to_rod()
+    sign = 2.0 * node_end - 1.0
+
+    def lengths(p, a):
+        nodes = p[node_rod] + (sign * h)[:, None] * a[node_rod]
+        return np.linalg.norm(nodes[g.CABLES[:, 1]] - nodes[g.CABLES[:, 0]], axis=1)
+
+    eps, jac = 1e-6, np.zeros((24, 36))
+    for r in range(6):
+        for j in range(6):
+            cols = []
+            for s in (1.0, -1.0):
+                p, a = centres.copy(), axes.copy()
+                if j < 3:
+                    p[r, j] += s * eps
+                else:
+                    a[r] += s * eps * np.cross(np.eye(3)[j - 3], a[r])
+                cols.append(lengths(p, a))
+            jac[:, 6 * r + j] = (cols[0] - cols[1]) / (2 * eps)
+    return jac
+
+
+def test_default_step_is_within_spring_stability_limit():
+    """Explicit springs (symplectic Euler) need omega_max dt < 2; keep a 1.5x margin.  The
+    stiffness matrix J^T K J comes from finite differences of the cable lengths."""
+    world = World()
+    robot = SuperBallRobot(world)
+    for theta in (0.0, PULL):
+        robot.place_on_face(0, motor_angles=np.full(12, theta))
+        jac = _rod_jacobian_fd(robot)
+        taut = robot.cable_lengths() > robot.rest_lengths
+        stiff = jac.T @ np.diag(robot._stiffness * taut) @ jac
+        m = np.tile([NORMAL.rod_mass] * 3 + [_inertia_t()] * 3, 6)
+        omega = np.sqrt(np.linalg.eigvalsh(stiff / np.sqrt(np.outer(m, m))).max())
+        assert 80.0 < omega < 200.0
+        assert omega * DEFAULT_PHYSICS_DT < 2.0 / 1.5
+    world.close()
+
+
+# ---------------------------------------------------------------------- cables on the robot
+def test_cables_never_push_and_are_zero_when_slack():
+    world = World(gravity_scale=0.0)
+    # rest lengths (1.5 m) longer than every nominal cable (1.07 m): all slack
+    robot = SuperBallRobot(world, NORMAL.replace(passive_rest_length=1.5, spool_rest_length=1.5))
+    robot.set_node_configuration(g.nominal_nodes(NORMAL.rod_length) + [0, 0, 3.0])
+    np.testing.assert_array_equal(robot.cable_tensions(), 0.0)
+    world.step_for(0.5)
+    np.testing.assert_array_equal(robot._last_tension, 0.0)
+    lin, ang = robot.rod_velocities()
+    np.testing.assert_array_equal(lin, 0.0)  # slack cables exert nothing
+    np.testing.assert_array_equal(ang, 0.0)
+    # a random motor sequence from rest on a face: every applied tension >= 0, 0 if slack
+    world2 = World()
+    robot2 = SuperBallRobot(world2)
+    robot2.place_on_face(1)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        robot2.set_motor_targets(rng.uniform(NORMAL.motor_min_angle, NORMAL.motor_max_angle, 12))
+        for _ in range(10):
+            slack = robot2.cable_lengths() <= robot2.rest_lengths
+            world2.step()
+            assert (robot2._last_tension >= 0).all()
+            assert (robot2._last_tension[slack] == 0).all()
+        assert (robot2.cable_tensions() >= 0).all()
+    world.close()
+    world2.close()
+
+
+def test_cable_forces_conserve_momentum_in_free_fall():
+    """Cables are internal forces: with no gravity and no contact, a robot starting at rest
+    keeps zero linear and angular momentum whatever the motors do."""
+    world = World(gravity_scale=0.0)
+    robot = SuperBallRobot(world)
+    robot.set_node_configuration(g.nominal_nodes(NORMAL.rod_length) + [0, 0, 5.0])
+    rng = np.random.default_rng(2)
+    m, it, ia = NORMAL.rod_mass, _inertia_t(), 0.5 * NORMAL.rod_mass * NORMAL.rod_radius**2
+    for _ in range(10):
+        robot.set_motor_targets(rng.uniform(NORMAL.motor_min_angle, NORMAL.motor_max_angle, 12))
+        world.step_for(0.1)
+        centres, quats = robot.rod_poses()
+        lin, ang = robot.rod_velocities()
+        momentum = m * lin.sum(axis=0)
+        spin = np.zeros(3)
+        for p, q, v, w in zip(centres, quats, lin, ang, strict=True):
+            rot = np.reshape(pb.getMatrixFromQuaternion(q.tolist()), (3, 3))
+            spin += m * np.cross(p, v) + rot @ np.diag([it, it, ia]) @ rot.T @ w
+        assert np.abs(momentum).max() < 1e-9 * m
+        assert np.abs(spin).max() < 1e-8
+    assert robot.max_tension_since_reset > 50.0  # the cables did pull
+    world.close()
+
+
+# ---------------------------------------------------------------------- motors
+def test_motor_tracks_target_at_cable_speed():
+    world = World(gravity_scale=0.0)
+    robot = SuperBallRobot(world, FULL_RANGE)
+    robot.set_node_configuration(g.nominal_nodes(NORMAL.rod_length) + [0, 0, 5.0])
+    robot.reset_motors(np.zeros(12))
+    theta = np.zeros(12)
+    theta[3] = PULL
+    robot.set_motor_targets(theta)
+    world.step_for(1.0)
+    speed = NORMAL.cable_speed / NORMAL.spool_length_per_rad  # rad/s
+    assert robot.motor_angles[3] == pytest.approx(speed * 1.0, rel=1e-9)
+    assert robot.motor_velocities[3] == pytest.approx(speed, rel=1e-9)
+    np.testing.assert_array_equal(robot.motor_angles[np.arange(12) != 3], 0.0)
+    world.step_for(1.0)  # 40 rad takes 1.8 s: reached and held
+    assert robot.motor_angles[3] == pytest.approx(PULL)
+    assert robot.motor_velocities[3] == 0.0
+    assert robot.rest_lengths[3] == pytest.approx(NORMAL.angle_to_rest_length(PULL))
+    np.testing.assert_array_equal(robot.rest_lengths[12:], NORMAL.passive_rest_length)
+    world.close()
+
+
+def test_heavy_motors_are_slower():
+    world = World(gravity_scale=0.0)
+    robot = SuperBallRobot(world, HEAVY)
+    robot.set_node_configuration(g.nominal_nodes(NORMAL.rod_length) + [0, 0, 5.0])
+    robot.reset_motors(np.zeros(12))  # nominal shape: every tension below the cap
+    theta = np.zeros(12)
+    theta[5] = 30.0
+    robot.set_motor_targets(theta)
+    world.step_for(0.5)
+    assert robot.motor_angles[5] == pytest.approx(0.5 * HEAVY.motor_speed)
+    assert HEAVY.motor_speed == pytest.approx(0.5 * NORMAL.motor_speed)
+    world.close()
+
+
+def test_tension_cap_stops_reeling_in_but_not_paying_out():
+    cap = 150.0
+    world = World()
+    robot = SuperBallRobot(world, FULL_RANGE.replace(tension_cap=cap))
+    robot.place_on_face(0)
+    motor = 0
+    theta = np.zeros(12)
+    theta[motor] = PULL
+    robot.set_motor_targets(theta)
+    world.step_for(3.0)
+    stalled = robot.motor_angles[motor]
+    assert 0.0 < stalled < PULL - 5.0  # stopped well short of the target
+    assert robot.cable_tensions()[motor] == pytest.approx(cap, rel=0.15)
+    theta[motor] = 0.0
+    robot.set_motor_targets(theta)
+    world.step_for(0.2)
+    assert robot.motor_angles[motor] < stalled  # paying out is always allowed
+    world.close()
+
+
+# ---------------------------------------------------------------------- rest and stability
+@pytest.mark.parametrize("face", [0, 3])
+def test_resting_robot_stays_put(face):
+    world = World()
+    robot = SuperBallRobot(world)
+    robot.place_on_face(face)
+    start = robot.node_positions()
+    robot.set_motor_targets(np.full(12, NORMAL.initial_motor_angle))
+    for _ in range(10):
+        world.step_for(1.0)
+        assert _kinetic_energy(robot) < 1e-6
+    assert np.abs(robot.node_positions() - start).max() < 1e-3
+    world.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("params", [NORMAL, HEAVY], ids=["normal", "heavy"])
+@pytest.mark.parametrize("face", range(6))
+def test_resting_robot_stays_put_60s(face, params):
+    world = World()
+    robot = SuperBallRobot(world, params)
+    robot.place_on_face(face)
+    start = robot.node_positions()
+    robot.set_motor_targets(np.full(12, params.initial_motor_angle))
+    for _ in range(60):
+        world.step_for(1.0)
+        assert _kinetic_energy(robot) < 1e-6
+    assert np.abs(robot.node_positions() - start).max() < 1e-3
+    world.close()
+
+
+def test_robot_is_stable_under_random_commands():
+    world = World()
+    robot = SuperBallRobot(world)
+    robot.place_on_face(2)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        robot.set_motor_targets(rng.uniform(NORMAL.motor_min_angle, NORMAL.motor_max_angle, 12))
+        world.step_for(0.3)
+    robot.set_motor_targets(np.full(12, PULL))
+    world.step_for(5.0)
+    assert _kinetic_energy(robot) < 1e-3
+    assert robot.max_tension_since_reset < 1000.0
+    world.close()
+
+
+def _run_sequence(dt: float) -> np.ndarray:
+    """COM displacement (3,) after four flops of a fixed open-loop cable sequence."""
+    world = World(physics_dt=dt)
+    robot = SuperBallRobot(world, FULL_RANGE)
+    robot.place_on_face(0)
+    start = robot.com()
+    for face in range(4):
+        _flop(world, robot, face)
+    shift = robot.com() - start
+    world.close()
+    return shift
+
+
+def test_halving_the_step_changes_the_result_by_under_5_percent():
+    coarse = _run_sequence(DEFAULT_PHYSICS_DT)
+    fine = _run_sequence(DEFAULT_PHYSICS_DT / 2)
+    assert np.linalg.norm(fine) > 0.8  # the sequence does move the robot
+    assert np.linalg.norm(coarse - fine) < 0.05 * np.linalg.norm(fine)
+
+
+# ---------------------------------------------------------------------- rolling
+def test_each_ring_face_tips_onto_the_next_heading_plus_x():
+    world = World()
+    robot = SuperBallRobot(world, FULL_RANGE)
+    for face in range(6):
+        robot.place_on_face(face)
+        assert _ground_face(robot) == face
+        start = robot.com()
+        _flop(world, robot, face)
+        assert _ground_face(robot) == (face + 1) % 6
+        shift = robot.com() - start
+        assert 0.15 < shift[0] < 0.4 and abs(shift[1]) < 0.5
+    world.close()
+
+
+def test_chained_flops_roll_along_plus_x():
+    world = World()
+    robot = SuperBallRobot(world, FULL_RANGE)
+    robot.place_on_face(0)
+    start = robot.com()
+    for k in range(6):
+        _flop(world, robot, k)
+    assert _ground_face(robot) == 0
+    shift = robot.com() - start
+    assert shift[0] > 1.2 and abs(shift[1]) < 0.25 * shift[0]  # the zigzag about cancels
+    world.close()
+
+
+# ---------------------------------------------------------------------- equilibria
+def test_equilibria_are_cached_symmetric_and_at_rest():
+    eqs = [settled_configuration(NORMAL, DEFAULT_PHYSICS_DT, 9.81, f, (7.5,) * 12)
+           for f in range(6)]
+    again = settled_configuration(NORMAL, DEFAULT_PHYSICS_DT, 9.81, 0, (7.5,) * 12)
+    assert again is eqs[0]
+    for eq in eqs:
+        assert eq.kinetic_energy < 1e-7
+        np.testing.assert_allclose(eq.nodes[:, :2].mean(axis=0), 0.0, atol=1e-9)
+        # the robot's symmetry maps ring faces onto each other: same sorted tensions
+        np.testing.assert_allclose(np.sort(eq.tensions), np.sort(eqs[0].tensions), atol=0.5)
+        assert (eq.tensions > 0).all()  # every cable taut at rest
+    assert not eqs[0].nodes.flags.writeable
+
+
+def test_gravity_scale_compresses_the_settled_robot():
+    light = settled_configuration(NORMAL, DEFAULT_PHYSICS_DT, 0.1 * 9.81, 0, (0.0,) * 12)
+    heavy = settled_configuration(NORMAL, DEFAULT_PHYSICS_DT, 2.0 * 9.81, 0, (0.0,) * 12)
+    assert heavy.nodes[:, 2].mean() < light.nodes[:, 2].mean() - 1e-3
+    np.testing.assert_allclose(World(gravity_scale=0.5).gravity, [0, 0, -0.5 * 9.81])
+
+
+# ---------------------------------------------------------------------- terrain
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_ground_height_matches_a_ray_cast(terrain):
+    world = World(terrain)
+    rng = np.random.default_rng(4)
+    for x, y in rng.uniform(-5, 5, (40, 2)):
+        hit = pb.rayTest([x, y, 5.0], [x, y, -5.0], physicsClientId=world.client)[0]
+        assert hit[0] == world.ground_id
+        assert hit[3][2] == pytest.approx(world.ground_height(x, y), abs=1e-6)
+    world.close()
+
+
+def test_terrain_shapes():
+    hilly = World("hilly")
+    heights = [hilly.ground_height(x, y) for x in np.linspace(-3, 3, 61)
+               for y in np.linspace(-3, 3, 61)]
+    assert max(heights) - min(heights) == pytest.approx(0.1, abs=0.005)
+    up, down = World("uphill"), World("downhill")
+    assert up.ground_height(1.0, 3.0) == pytest.approx(np.tan(0.1))
+    assert down.ground_height(1.0, -2.0) == pytest.approx(-np.tan(0.1))
+    for w in (hilly, up, down):
+        w.close()
+
+
+@pytest.mark.parametrize("terrain", ["hilly", "uphill", "downhill"])
+def test_placing_on_terrain_touches_and_settles(terrain):
+    world = World(terrain)
+    robot = SuperBallRobot(world)
+    robot.place_on_face(4, xy=(0.7, -0.4))
+    nodes = robot.node_positions()
+    clearance = np.array([nodes[i, 2] - world.ground_height(*nodes[i, :2]) for i in range(12)])
+    assert clearance.min() == pytest.approx(NORMAL.rod_radius, abs=3e-3)
+    start = robot.com()
+    world.step_for(3.0)
+    assert _kinetic_energy(robot) < 1e-3
+    assert np.linalg.norm(robot.com() - start) < 0.05
+    world.close()
+
+
+# ---------------------------------------------------------------------- snapshots
+def test_save_restore_is_bit_for_bit():
+    world = World("hilly")
+    robot = SuperBallRobot(world)
+    robot.place_on_face(1)
+    rng = np.random.default_rng(5)
+    commands = rng.uniform(NORMAL.motor_min_angle, NORMAL.motor_max_angle, (12, 12))
+    for theta in commands[:4]:
+        robot.set_motor_targets(theta)
+        world.step_for(0.3)
+    token = world.save_state()
+
+    def continuation():
+        states = []
+        for theta in commands[4:]:
+            robot.set_motor_targets(theta)
+            world.step_for(0.3)
+            states.append(np.concatenate([robot.state(), robot.rest_lengths,
+                                          [robot.max_tension_since_reset, world.time]]))
+        return np.array(states)
+
+    first = continuation()
+    world.restore_state(token)
+    second = continuation()
+    world.restore_state(token)
+    third = continuation()
+    np.testing.assert_array_equal(first, second)
+    np.testing.assert_array_equal(first, third)
+    world.discard_state(token)
+    world.close()
+
+
+# ---------------------------------------------------------------------- API
+def test_state_and_reads_are_consistent():
+    world = World()
+    robot = SuperBallRobot(world)
+    robot.place_on_face(5)
+    x = robot.state()
+    assert x.shape == (STATE_DIM,)
+    nodes = robot.node_positions()
+    np.testing.assert_allclose(x[:36].reshape(12, 3), nodes - nodes.mean(axis=0))
+    centres, quats = robot.rod_poses()
+    np.testing.assert_allclose(centres, 0.5 * (nodes[g.RODS[:, 0]] + nodes[g.RODS[:, 1]]))
+    np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1.0)
+    rods = np.linalg.norm(nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]], axis=1)
+    np.testing.assert_allclose(rods, NORMAL.rod_length)
+    np.testing.assert_allclose(robot.motor_angles, NORMAL.initial_motor_angle)
+    world.close()
+
+
+def test_robots_share_a_world():
+    world = World()
+    a, b = SuperBallRobot(world, FULL_RANGE), SuperBallRobot(world, FULL_RANGE)
+    world.add_robot(a)  # idempotent
+    assert world.robots == [a, b]
+    a.place_on_face(0, xy=(0.0, 0.0))
+    b.place_on_face(0, xy=(0.0, 20.0))
+    _flop(world, a, 0)  # commands a only ... and b stays put
+    assert _ground_face(a) == 1 and _ground_face(b) == 0
+    alone = World()
+    c = SuperBallRobot(alone, FULL_RANGE)
+    c.place_on_face(0)
+    _flop(alone, c, 0)
+    np.testing.assert_allclose(a.node_positions(), c.node_positions(), atol=1e-3)
+    world.close()
+    alone.close()
+
+
+def test_bad_input_is_rejected_with_the_value():
+    with pytest.raises(ValueError, match="icy"):
+        World("icy")
+    with pytest.raises(ValueError, match="-1"):
+        World(gravity_scale=-1)
+    world = World()
+    robot = SuperBallRobot(world)
+    with pytest.raises(ValueError, match=r"\(3,\)"):
+        robot.set_motor_targets(np.zeros(3))
+    with pytest.raises(ValueError, match="nan"):
+        robot.set_motor_targets(np.full(12, np.nan))
+    with pytest.raises(ValueError, match="7"):
+        robot.place_on_face(7)
+    with pytest.raises(ValueError, match="50"):
+        robot.reset_motors(np.full(12, 50.0))
+    robot.set_motor_targets(np.full(12, 100.0))  # clipped, not rejected
+    np.testing.assert_allclose(robot.motor_targets, NORMAL.motor_max_angle)
+    world.close()
