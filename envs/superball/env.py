@@ -12,7 +12,7 @@ The env also implements the MDGPS environment protocol (``n_conditions``, ``snap
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -46,6 +46,12 @@ _RESET_OPTIONS = ("face", "condition", "snapshot")
 _CLEAR_HEIGHT = 100.0
 
 
+class ActionProjector(Protocol):
+    """What ``safe_actions`` needs: the nearest safe action (12,) and the L1 distance moved."""
+
+    def project(self, action: np.ndarray) -> tuple[np.ndarray, float]: ...
+
+
 @dataclass(frozen=True)
 class _EnvSnapshot:
     """Everything needed to continue an episode bit-for-bit."""
@@ -74,8 +80,11 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             the command range, and the robot clips targets into it).
         velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
         physics_dt: physics step (s); ``None`` takes the world's default.
-        safe_actions: replace each action by its nearest safe action (Sec. IV.A) with
-            ``envs.safety.load_default_projector``.
+        safe_actions: replace each action by its nearest safe action (Sec. IV.A); the
+            commanded action and the L1 distance moved are in ``info["action_projected"]``
+            and ``info["projection_distance"]``.
+        action_projector: the projector ``safe_actions`` uses; ``None`` loads
+            ``envs.safety.load_default_projector(params)``.
         render_mode: ``None``, ``"rgb_array"`` (offscreen, camera following the robot) or
             ``"human"`` (PyBullet GUI).
         render_width, render_height: image size of ``"rgb_array"`` (pixels).
@@ -98,6 +107,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         action_weight: float = DEFAULT_ACTION_WEIGHT,
         physics_dt: float | None = None,
         safe_actions: bool = False,
+        action_projector: ActionProjector | None = None,
         render_mode: str | None = None,
         render_width: int = rendering.DEFAULT_WIDTH,
         render_height: int = rendering.DEFAULT_HEIGHT,
@@ -153,7 +163,11 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         )
 
         self.safe_actions = bool(safe_actions)
-        self._projector = self._load_projector() if self.safe_actions else None
+        if action_projector is not None and not self.safe_actions:
+            raise ValueError("action_projector is given but safe_actions is False")
+        self._projector: ActionProjector | None = None
+        if self.safe_actions:
+            self._projector = action_projector or self._load_projector()
 
         # Episode bookkeeping, set by reset().
         self._face = -1
@@ -276,6 +290,10 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             observation=self._observation.copy(),
             held_targets=self._held_targets.copy(),
         )
+
+    def discard_snapshot(self, snap: _EnvSnapshot) -> None:
+        """Free the simulator memory a snapshot holds; it can no longer be restored."""
+        self.world.discard_state(snap.world_token)
 
     def cost(self, X: np.ndarray, U: np.ndarray):
         """MDGPS cost ``(l, lx, lu, lxx, luu, lux)`` of states (T, 96) and actions (T, 12):

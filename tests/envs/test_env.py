@@ -160,6 +160,7 @@ def test_snapshot_continues_bit_for_bit(make_env):
         assert r1 == r2
         np.testing.assert_array_equal(i1["state"], i2["state"])
         assert i1["distance"] == i2["distance"] and i1["max_tension"] == i2["max_tension"]
+    env.discard_snapshot(snap)
 
 
 def test_snapshot_with_seed_redraws_noise_only(make_env):
@@ -363,3 +364,24 @@ def test_episodes_do_not_depend_on_earlier_ones(make_env):
     env.reset(options={"snapshot": snap})
     restored = np.array([info["state"] for *_, info in (env.step(a) for a in actions)])
     np.testing.assert_array_equal(restored, fresh["state"][1:])
+
+
+# --- safe actions ------------------------------------------------------------------------
+
+
+def test_safe_actions_command_the_projected_action(make_env):
+    projector_module = pytest.importorskip("envs.safety.projector")
+    safe_set = np.array([-np.ones(12), np.zeros(12), np.linspace(-1, 1, 12)])
+    projector = projector_module.SafeActionProjector(safe_set, method="exact")
+    env = make_env("state", "noise_0", safe_actions=True, action_projector=projector)
+    plain = make_env("state", "noise_0")
+    env.reset(options={"face": 1})
+    plain.reset(options={"face": 1})
+    action = np.full(12, 0.2, dtype=np.float32)  # nearest safe action: all zeros
+    *_, info = env.step(action)
+    *_, info_plain = plain.step(np.zeros(12, dtype=np.float32))
+    np.testing.assert_array_equal(info["action_projected"], np.zeros(12))
+    assert info["projection_distance"] == pytest.approx(12 * 0.2, rel=1e-6)
+    np.testing.assert_array_equal(info["state"], info_plain["state"])
+    with pytest.raises(ValueError, match="safe_actions is False"):
+        SuperBallEnv("state", action_projector=projector)
