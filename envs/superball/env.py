@@ -33,6 +33,7 @@ from envs.superball.sensors import (
     full_observation,
     limited_observation,
     observation_bounds,
+    periodic_sensor_mask,
 )
 from envs.superball.state import MOTOR_POS, NODE_POS, NODE_VEL
 from envs.superball.world import World
@@ -160,6 +161,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             noise=self.scenario.obs_noise,
             dropout=self.scenario.obs_dropout,
             frozen=self._failed_mask,
+            periodic=periodic_sensor_mask(self.observation_mode),
         )
 
         self.safe_actions = bool(safe_actions)

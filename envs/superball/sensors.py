@@ -180,6 +180,14 @@ def observation_bounds(mode: str, params: SuperBallParams) -> tuple[np.ndarray, 
     return low, high
 
 
+def periodic_sensor_mask(mode: str) -> np.ndarray:
+    """Boolean mask of the observation dimensions that are headings (they wrap, not saturate)."""
+    mask = np.zeros(OBSERVATION_DIMS[check_observation_mode(mode)], dtype=bool)
+    if mode == "full":
+        mask[FULL_ROTATION] = True
+    return mask
+
+
 def end_cap_sensor_mask(mode: str, end_cap: int | None) -> np.ndarray:
     """Boolean mask of the observation dimensions that end cap ``end_cap`` (0..11) measures.
 
@@ -209,7 +217,8 @@ class SensorNoise:
     """Noise, dropout and failed-sensor model of the observation (paper, appendix A).
 
     Each reading gets zero-mean Gaussian noise with standard deviation ``noise`` times its
-    sensor's range (``high - low``), then saturates at the range.  With probability
+    sensor's range (``high - low``), then saturates at the range, except for the angles in
+    ``periodic`` (a heading), which wrap around it instead.  With probability
     ``dropout`` the whole observation is dropped and the previous one repeated; the
     dimensions in ``frozen`` (a failed end cap's sensors) always read as dropped, so they
     keep the value of the first observation after a reset.  The first observation after a
@@ -226,6 +235,7 @@ class SensorNoise:
         noise: float = 0.0,
         dropout: float = 0.0,
         frozen: np.ndarray | None = None,
+        periodic: np.ndarray | None = None,
     ) -> None:
         if not (math.isfinite(noise) and noise >= 0.0):
             raise ValueError(f"obs_noise must be a finite fraction >= 0, got {noise!r}")
@@ -237,14 +247,15 @@ class SensorNoise:
             raise ValueError("sensor ranges need low < high elementwise and equal shapes")
         self.noise = float(noise)
         self.dropout = float(dropout)
-        self.frozen = (
-            np.zeros(self.low.shape, dtype=bool) if frozen is None else np.asarray(frozen, bool)
-        )
-        if self.frozen.shape != self.low.shape:
-            raise ValueError(
-                f"frozen mask has shape {self.frozen.shape}, expected {self.low.shape}"
-            )
+        self.frozen = self._mask("frozen", frozen)
+        self.periodic = self._mask("periodic", periodic)
         self._std = self.noise * (self.high - self.low)
+
+    def _mask(self, name: str, mask: np.ndarray | None) -> np.ndarray:
+        out = np.zeros(self.low.shape, dtype=bool) if mask is None else np.asarray(mask, bool)
+        if out.shape != self.low.shape:
+            raise ValueError(f"{name} mask has shape {out.shape}, expected {self.low.shape}")
+        return out
 
     def __call__(
         self, clean: np.ndarray, previous: np.ndarray | None, rng: np.random.Generator
@@ -253,6 +264,9 @@ class SensorNoise:
         obs = np.asarray(clean, dtype=np.float64)
         if self.noise > 0.0:
             obs = obs + self._std * rng.standard_normal(obs.shape)
+            if self.periodic.any():
+                lo, span = self.low[self.periodic], (self.high - self.low)[self.periodic]
+                obs[self.periodic] = lo + np.mod(obs[self.periodic] - lo, span)
         obs = np.clip(obs, self.low, self.high)
         if previous is None:
             return obs

@@ -23,6 +23,7 @@ from envs.superball.sensors import (
     end_cap_sensor_mask,
     full_observation,
     observation_bounds,
+    periodic_sensor_mask,
     rod_angles,
     rod_axes,
 )
@@ -188,6 +189,24 @@ def test_noisy_readings_saturate_at_range():
     rng = np.random.default_rng(2)
     samples = np.stack([model(np.zeros(3), None, rng) for _ in range(200)])
     assert samples.min() == -1.0 and samples.max() == 1.0
+
+
+def test_headings_wrap_instead_of_saturating():
+    low, high = np.array([-math.pi, -1.0]), np.array([math.pi, 1.0])
+    model = SensorNoise(low, high, noise=0.05, periodic=np.array([True, False]))
+    rng = np.random.default_rng(6)
+    clean = np.array([math.pi - 0.01, 0.0])
+    samples = np.stack([model(clean, None, rng) for _ in range(2000)])
+    assert np.all((samples[:, 0] >= -math.pi) & (samples[:, 0] < math.pi))
+    # About half the noisy headings cross +pi and reappear just above -pi; none stick at pi.
+    assert 0.4 < np.mean(samples[:, 0] < 0.0) < 0.6
+    assert np.mean(samples[:, 0] == math.pi) == 0.0
+    # The circular error keeps the full noise level: std 0.05 * 2 pi.
+    err = np.angle(np.exp(1j * (samples[:, 0] - clean[0])))
+    assert err.std() == pytest.approx(0.05 * 2 * math.pi, rel=0.08)
+    assert periodic_sensor_mask("full")[FULL_ROTATION].all()
+    assert periodic_sensor_mask("full").sum() == 6
+    assert not periodic_sensor_mask("limited").any() and not periodic_sensor_mask("state").any()
 
 
 def test_dropout_rate_matches_setting():
