@@ -37,6 +37,7 @@ for (_a, _b), _col, _s in [((0, 2), 0, 2), ((3, 1), 0, 2), ((1, 2), 1, 2), ((3, 
                            ((0, 0), 2, -2), ((1, 1), 2, -2)]:
     _QZ[4 * _a + _b, _col] += _s
 _EZ = np.array([0.0, 0.0, 1.0])
+_CLEAR_HEIGHT = 100.0  # m: lift that takes every rod clear of the terrain and of other robots
 
 
 def cable_tension(
@@ -435,8 +436,22 @@ class SuperBallRobot:
             int(face), tuple(theta.tolist()),
         )
         nodes = place_configuration(eq, self.world, xy)
+        self.drop_contacts()
         self.set_node_configuration(nodes)
         self.reset_motors(theta)
+
+    def drop_contacts(self) -> None:
+        """Forget this robot's contacts: PyBullet keeps contact manifolds, with their
+        warm-start impulses, across teleports, so without this a placement would depend on
+        what the robot touched before.  Lifting the rods clear and running collision
+        detection drops them (the rods are left lifted)."""
+        c = self._client
+        for body in self._body_ids:
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+            pb.resetBasePositionAndOrientation(
+                body, [pos[0], pos[1], pos[2] + _CLEAR_HEIGHT], orn, physicsClientId=c
+            )
+        pb.performCollisionDetection(physicsClientId=c)
 
     # ------------------------------------------------------------------ snapshots
     def get_internal_state(self) -> dict[str, Any]:

@@ -209,6 +209,9 @@ class World:
             raise ValueError(
                 f"snapshot holds {len(robots)} robots but the world has {len(self.robots)}"
             )
+        # restoreState brings back the saved contacts but keeps unsaved ones: drop them first
+        for robot in self.robots:
+            robot.drop_contacts()
         pb.restoreState(stateId=sid, physicsClientId=self.client)
         self.time = t
         for robot, s in zip(self.robots, robots, strict=True):

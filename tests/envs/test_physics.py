@@ -405,6 +405,46 @@ def test_save_restore_is_bit_for_bit():
     world.close()
 
 
+def _record(world: World, robot: SuperBallRobot, commands: np.ndarray) -> np.ndarray:
+    out = []
+    for theta in commands:
+        robot.set_motor_targets(theta)
+        world.step_for(0.2)
+        out.append(robot.state())
+    return np.array(out)
+
+
+def test_placement_and_restore_do_not_depend_on_history():
+    """Contacts (and their warm starts) from before a placement or a restore are dropped."""
+    rng = np.random.default_rng(6)
+    before, after = (rng.uniform(NORMAL.motor_min_angle, NORMAL.motor_max_angle, (10, 12))
+                     for _ in range(2))
+    fresh_world = World()
+    fresh = SuperBallRobot(fresh_world)
+    fresh.place_on_face(0)
+    expected = _record(fresh_world, fresh, after)
+
+    world = World()
+    robot = SuperBallRobot(world)
+    robot.place_on_face(0)
+    token = world.save_state()  # right after a placement: no contacts yet
+    world.step_for(1.0)  # at rest on face 0: the contacts a new placement would reuse
+    robot.place_on_face(0)
+    assert len(pb.getContactPoints(physicsClientId=world.client)) == 0
+    np.testing.assert_array_equal(_record(world, robot, after), expected)
+    world.restore_state(token)
+    assert len(pb.getContactPoints(physicsClientId=world.client)) == 0
+    np.testing.assert_array_equal(_record(world, robot, after), expected)
+    world.restore_state(token)  # over the contacts of another run
+    _record(world, robot, before)
+    world.restore_state(token)
+    on_face_3 = _record(world, robot, before)
+    world.restore_state(token)
+    np.testing.assert_array_equal(_record(world, robot, before), on_face_3)
+    world.close()
+    fresh_world.close()
+
+
 # ---------------------------------------------------------------------- API
 def test_state_and_reads_are_consistent():
     world = World()
