@@ -1,0 +1,26 @@
+"""Which ring face SUPERball rests on, read from the 96-D state."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs.superball.geometry import N_NODES, RING_FACES
+from envs.superball.state import NODE_POS, STATE_DIM
+
+#: (6, 3) node indices of the ring faces, in :data:`geometry.RING_FACES` (rolling) order.
+RING_FACE_NODES: np.ndarray = np.array([nodes for nodes, _ in RING_FACES], dtype=np.int64)
+#: (6,) the motor whose cable is each ring face's one actuated edge.
+RING_FACE_MOTORS: np.ndarray = np.array([motor for _, motor in RING_FACES], dtype=np.int64)
+
+
+def ground_ring_face(states: np.ndarray) -> np.ndarray:
+    """Index into ``RING_FACES`` of the ring face lowest in the world, for states (..., 96).
+
+    The face whose three nodes have the lowest mean height is the ground face; positions in
+    the state are centred on the centre of mass, which does not change which nodes are low.
+    """
+    x = np.asarray(states, dtype=np.float64)
+    if x.shape[-1] != STATE_DIM:
+        raise ValueError(f"expected {STATE_DIM}-D states, got shape {x.shape}")
+    z = x[..., NODE_POS].reshape(*x.shape[:-1], N_NODES, 3)[..., 2]
+    return z[..., RING_FACE_NODES].mean(axis=-1).argmin(axis=-1)

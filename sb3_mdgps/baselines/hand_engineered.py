@@ -1,0 +1,120 @@
+"""The hand-engineered punctuated rolling gait (paper, Sec. III.A and Table I, last column).
+
+SUPERball's basic locomotion strategy: contract the actuated cable of the current ground face,
+which shrinks the base triangle until the robot tips onto the next face, hold, relax, and
+repeat on the next face. The six ring faces of :data:`geometry.RING_FACES` each have exactly
+one actuated edge and are listed in the order the robot rolls through them, so the gait is a
+fixed timetable over that ring, entered at the face the episode starts on.
+
+The controller is open loop except for one look at the 96-D state at the first step, to find
+the start face (so it asks for ``observation_mode="state"``). Its clock lives in SB3's
+recurrent ``state``: ``(start_face (n_envs,), step (n_envs,))``.
+
+The default timing was tuned by hand in the simulator (see :data:`DEFAULT_TIMING`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from envs.superball.geometry import N_ACTUATED
+from envs.superball.state import STATE_DIM
+from sb3_mdgps.baselines.base import (
+    OPEN_LOOP_ENV_KWARGS,
+    AgentState,
+    batch_observation,
+    episode_starts,
+)
+from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, ground_ring_face
+
+#: s, SuperBall-v0's control period (10 Hz, paper Sec. V.A).
+CONTROL_DT = 0.1
+
+
+@dataclass(frozen=True)
+class GaitTiming:
+    """Timetable of one flop, in seconds and normalised actions ([-1, 1], +1 = contracted).
+
+    For ``contract_s`` the face's cable is commanded to ``contract_action`` (the motor reels
+    in at its speed limit and then holds); for the following ``relax_s`` every cable is at
+    ``relaxed_action`` while the robot lands and settles; then the next ring face starts.
+    """
+
+    contract_s: float
+    relax_s: float
+    contract_action: float = 1.0
+    relaxed_action: float = -1.0
+
+    def __post_init__(self) -> None:
+        for name in ("contract_s", "relax_s"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= CONTROL_DT):
+                raise ValueError(f"{name} must be at least one control step (0.1 s), got {value}")
+        for name in ("contract_action", "relaxed_action"):
+            value = getattr(self, name)
+            if not -1.0 <= value <= 1.0:
+                raise ValueError(f"{name} must lie in [-1, 1], got {value}")
+
+    @property
+    def contract_steps(self) -> int:
+        return round(self.contract_s / CONTROL_DT)
+
+    @property
+    def period_steps(self) -> int:
+        return self.contract_steps + round(self.relax_s / CONTROL_DT)
+
+
+#: Per ring face, the one extra motor contracted together with the face's own cable. With the
+#: paper's agent clamp (rest lengths 0.59-0.88 m) the face's cable alone cannot tip SUPERball;
+#: of the 11 other motors, this one (a cable of a fully actuated face that meets the ground
+#: face at one node) tips it onto the next ring face with the most progress along the heading
+#: (searched in the simulator: benchmarks/tune_hand_engineered.py).
+HELPER_MOTORS: np.ndarray = np.array([6, 10, 2, 0, 5, 9], dtype=np.int64)
+
+#: Hand-tuned timing for the normal robot (see the module docstring of the tuning benchmark).
+DEFAULT_TIMING = GaitTiming(contract_s=2.5, relax_s=0.5)
+
+
+class PunctuatedRollingAgent:
+    """Open-loop punctuated rolling over the ring faces, starting on the episode's face."""
+
+    def __init__(self, timing: GaitTiming = DEFAULT_TIMING, helpers: bool = True) -> None:
+        self.timing = timing
+        self.helpers = helpers
+        self.env_kwargs: dict[str, Any] = dict(OPEN_LOOP_ENV_KWARGS)
+
+    def actions_at(self, start_face: np.ndarray, step: np.ndarray) -> np.ndarray:
+        """Actions (n, 12) of the timetable at control step ``step`` from ``start_face``."""
+        start_face = np.asarray(start_face, dtype=np.int64)
+        step = np.asarray(step, dtype=np.int64)
+        flop, phase = np.divmod(step, self.timing.period_steps)
+        face = (start_face + flop) % len(RING_FACE_MOTORS)
+        actions = np.full((start_face.size, N_ACTUATED), self.timing.relaxed_action)
+        pulling = phase < self.timing.contract_steps
+        rows = np.flatnonzero(pulling)
+        actions[rows, RING_FACE_MOTORS[face[pulling]]] = self.timing.contract_action
+        if self.helpers:
+            actions[rows, HELPER_MOTORS[face[pulling]]] = self.timing.contract_action
+        return actions.astype(np.float32)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: AgentState = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, AgentState]:
+        obs, single = batch_observation(observation, STATE_DIM)
+        n = obs.shape[0]
+        starts = episode_starts(episode_start, n, state)
+        if state is None:
+            face, step = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        else:
+            face, step = state[0].copy(), state[1] + 1
+        face[starts] = ground_ring_face(obs[starts])
+        step[starts] = 0
+        actions = self.actions_at(face, step)
+        return (actions[0] if single else actions), (face, step)

@@ -1,0 +1,121 @@
+"""Open-loop mean actions of a learned policy (paper, Sec. V.B and Table I, "Open-Loop Mean
+Actions from Best Learned Policy").
+
+The trained policy is run closed-loop under the training conditions for several episodes from
+each ring face; the controller then replays, from the same face, the mean over those episodes
+of the action at each control step. It ignores every observation except the first one, which
+it reads (96-D state, ``observation_mode="state"``) only to find the start face; past the end
+of the recording it repeats the sequence from the start.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.superball.state import STATE_DIM
+from sb3_mdgps.baselines.base import (
+    OPEN_LOOP_ENV_KWARGS,
+    Agent,
+    AgentState,
+    batch_observation,
+    episode_starts,
+)
+from sb3_mdgps.baselines.faces import ground_ring_face
+
+
+class OpenLoopMeanAgent:
+    """Replays a fixed action sequence (T, dU) per start face."""
+
+    def __init__(self, sequences: Mapping[int, np.ndarray]) -> None:
+        if not sequences:
+            raise ValueError("sequences must hold at least one start face")
+        arrays = {int(f): np.asarray(s, dtype=np.float32) for f, s in sequences.items()}
+        shapes = {a.shape[1:] for a in arrays.values() if a.ndim == 2 and a.shape[0] > 0}
+        if len(shapes) != 1 or any(a.ndim != 2 or a.shape[0] == 0 for a in arrays.values()):
+            raise ValueError(
+                "every sequence must be a non-empty (T, dU) array with one dU, got shapes "
+                f"{ {f: a.shape for f, a in arrays.items()} }"
+            )
+        self.sequences = arrays
+        self.env_kwargs: dict[str, Any] = dict(OPEN_LOOP_ENV_KWARGS)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: AgentState = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, AgentState]:
+        obs, single = batch_observation(observation, STATE_DIM)
+        n = obs.shape[0]
+        starts = episode_starts(episode_start, n, state)
+        if state is None:
+            face, step = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        else:
+            face, step = state[0].copy(), state[1] + 1
+        face[starts] = ground_ring_face(obs[starts])
+        step[starts] = 0
+        missing = sorted(set(face.tolist()) - set(self.sequences))
+        if missing:
+            raise ValueError(
+                f"no recorded sequence for start face(s) {missing}; "
+                f"recorded: {sorted(self.sequences)}"
+            )
+        actions = np.stack(
+            [self.sequences[f][s % len(self.sequences[f])] for f, s in zip(face, step, strict=True)]
+        )
+        return (actions[0] if single else actions), (face, step)
+
+    def save(self, path: str | Path, **metadata: Any) -> tuple[Path, Path]:
+        """Write the sequences to ``<path>.npz`` and a description to ``<path>.json``."""
+        path = Path(path).with_suffix("")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path.with_suffix(".npz"), **{f"face_{f}": s for f, s in self.sequences.items()})
+        meta = {"kind": "open_loop", "faces": sorted(self.sequences), **metadata}
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+        return path.with_suffix(".npz"), path.with_suffix(".json")
+
+    @classmethod
+    def load(cls, path: str | Path) -> OpenLoopMeanAgent:
+        """Read sequences written by :meth:`save` (``path`` with or without suffix)."""
+        with np.load(Path(path).with_suffix(".npz")) as data:
+            return cls({int(k.removeprefix("face_")): data[k] for k in data.files})
+
+
+def record_mean_actions(
+    agent: Agent,
+    scenario: Any = "normal",
+    faces: Sequence[int] = tuple(range(6)),
+    episodes_per_face: int = 3,
+    seconds: float = 60.0,
+    seed: int = 0,
+    env_id: str = "SuperBall-v0",
+) -> OpenLoopMeanAgent:
+    """Record ``agent`` (deterministic actions) under ``scenario`` and average per face.
+
+    Episodes differ through the seeded observation noise of the training condition; episodes
+    that end early contribute to the mean only up to their length (the shortest one sets T).
+    """
+    from sb3_mdgps.evaluation.harness import make_eval_env, resolve_scenario, rollout, trial_seed
+
+    if episodes_per_face < 1:
+        raise ValueError(f"episodes_per_face must be >= 1, got {episodes_per_face}")
+    scen = resolve_scenario(scenario, env_id)
+    env, n_steps = make_eval_env(scen, agent, seconds)
+    sequences = {}
+    try:
+        for face in faces:
+            runs = [
+                rollout(agent, env, n_steps, trial_seed(seed, 1000 * face + e), face).actions
+                for e in range(episodes_per_face)
+            ]
+            t = min(len(r) for r in runs)
+            sequences[int(face)] = np.mean([r[:t] for r in runs], axis=0)
+    finally:
+        env.close()
+    return OpenLoopMeanAgent(sequences)

@@ -1,0 +1,92 @@
+"""PPO and SAC from stable-baselines3 on SuperBall-v0 (model-free baselines).
+
+:func:`train_sb3` trains one on the env with given options and saves ``<path>.zip`` with a
+``<path>.json`` beside it naming the algorithm and the env options, which
+:func:`load_sb3_agent` reads back into an :class:`~sb3_mdgps.baselines.base.SB3Agent`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from sb3_mdgps.baselines.base import SB3Agent
+
+#: Algorithms :func:`train_sb3` offers (SB3 class names, lower case).
+ALGOS = ("ppo", "sac")
+
+
+def _algo_class(algo: str) -> type:
+    """SB3 algorithm class by name; "mdgps" is this package's (saved with SB3's format)."""
+    if algo == "mdgps":
+        import sb3_mdgps.mdgps as mdgps
+
+        if not hasattr(mdgps, "MDGPS"):
+            raise ImportError("sb3_mdgps.mdgps provides no MDGPS algorithm class to load")
+        return mdgps.MDGPS
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if algo not in classes:
+        raise ValueError(f"unknown algo {algo!r}; valid algos: {', '.join(ALGOS)}, mdgps")
+    return classes[algo]
+
+
+def train_sb3(
+    algo: str,
+    total_timesteps: int,
+    env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str = "SuperBall-v0",
+    seed: int = 0,
+    save_path: str | Path | None = None,
+    algo_kwargs: Mapping[str, Any] | None = None,
+) -> SB3Agent:
+    """Train ``algo`` ("ppo" or "sac") for ``total_timesteps`` env steps; save if asked."""
+    if total_timesteps < 1:
+        raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}")
+    cls = _algo_class(algo)
+    kwargs = dict(env_kwargs or {})
+    env = gym.make(env_id, **kwargs)
+    try:
+        model = cls("MlpPolicy", env, seed=seed, verbose=0, **dict(algo_kwargs or {}))
+        model.learn(total_timesteps=total_timesteps)
+    finally:
+        env.close()
+    agent = SB3Agent(model, kwargs)
+    if save_path is not None:
+        save_sb3_agent(agent, algo, save_path, env_id=env_id, total_timesteps=total_timesteps)
+    return agent
+
+
+def _json_ready(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    bad = {k: v for k, v in kwargs.items() if not isinstance(v, str | int | float | bool | None)}
+    if bad:
+        raise TypeError(f"env options must be JSON scalars to be saved, got {bad}")
+    return dict(kwargs)
+
+
+def save_sb3_agent(
+    agent: SB3Agent, algo: str, path: str | Path, **metadata: Any
+) -> tuple[Path, Path]:
+    """Save the model to ``<path>.zip`` and its description to ``<path>.json``."""
+    path = Path(path).with_suffix("")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    agent.model.save(path.with_suffix(".zip"))
+    meta = {"kind": "sb3", "algo": algo, "env_kwargs": _json_ready(agent.env_kwargs), **metadata}
+    path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    return path.with_suffix(".zip"), path.with_suffix(".json")
+
+
+def load_sb3_agent(path: str | Path) -> SB3Agent:
+    """Load an agent saved by :func:`save_sb3_agent` (``path`` with or without suffix)."""
+    path = Path(path).with_suffix("")
+    meta_path = path.with_suffix(".json")
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"no model description {meta_path} beside the model")
+    meta = json.loads(meta_path.read_text())
+    model = _algo_class(meta["algo"]).load(path.with_suffix(".zip"), device="cpu")
+    return SB3Agent(model, meta.get("env_kwargs", {}))

@@ -1,0 +1,228 @@
+"""The evaluation harness: run an agent for a fixed time and measure how far it rolls.
+
+Protocol of the paper's Table I: five trials of 60 s, distance in metres. Trial ``i`` of
+``evaluate(..., seed=s)`` starts on ring face ``faces[i % len(faces)]`` with the seed
+:func:`trial_seed` ``(s, i)``, so a trial's result depends only on (agent, scenario, s, i), never
+on which other trials ran or in which process (see :mod:`sb3_mdgps.evaluation.table`).
+
+The env must put the centre of mass in ``info["com"]`` (3,) at reset and at every step, and may
+put the largest cable tension in ``info["max_tension"]`` (N); SuperBall-v0 does both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_mdgps.baselines.base import Agent, check_agent
+from sb3_mdgps.evaluation.results import EvalResult, TrialResult
+
+DEFAULT_ENV_ID = "SuperBall-v0"
+#: The heading: +x of the world (the env places each face so that it rolls along +x).
+HEADING = np.array([1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class EvalScenario:
+    """A named set of env options (a Table I row, or any options of a toy env)."""
+
+    name: str
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    env_id: str = DEFAULT_ENV_ID
+
+
+def resolve_scenario(
+    scenario: str | EvalScenario | Any, env_id: str = DEFAULT_ENV_ID
+) -> EvalScenario:
+    """Turn a preset name, an :class:`envs.superball.scenarios.Scenario` or an
+    :class:`EvalScenario` into an :class:`EvalScenario`."""
+    if isinstance(scenario, EvalScenario):
+        return scenario
+    from envs.superball.scenarios import PRESETS, Scenario
+
+    if isinstance(scenario, str):
+        if scenario not in PRESETS:
+            valid = ", ".join(PRESETS)
+            raise ValueError(f"unknown scenario {scenario!r}; valid scenarios: {valid}")
+        return EvalScenario(scenario, {"scenario": scenario}, env_id)
+    if isinstance(scenario, Scenario):
+        name = next((k for k, v in PRESETS.items() if v == scenario), None)
+        if name is not None:
+            return EvalScenario(name, {"scenario": name}, env_id)
+        # a custom condition: the env takes each field as an override of the normal preset
+        fields = {"scenario": "normal", **dataclasses.asdict(scenario)}
+        return EvalScenario("custom", fields, env_id)
+    raise TypeError(
+        f"scenario must be a preset name, a Scenario or an EvalScenario, got {scenario!r}"
+    )
+
+
+def trial_seed(seed: int, trial: int) -> int:
+    """Seed of trial ``trial`` of an evaluation seeded ``seed`` (independent streams)."""
+    if seed < 0 or trial < 0:
+        raise ValueError(f"seed and trial must be >= 0, got seed={seed}, trial={trial}")
+    return int(np.random.SeedSequence([seed, trial]).generate_state(1)[0])
+
+
+def merged_env_kwargs(scenario: EvalScenario, agent: Agent) -> dict[str, Any]:
+    """The scenario's env options plus the agent's; a key both set differently is an error."""
+    kwargs = dict(scenario.env_kwargs)
+    for key, value in agent.env_kwargs.items():
+        if key in kwargs and kwargs[key] != value:
+            raise ValueError(
+                f"agent needs env option {key}={value!r} but scenario {scenario.name!r} "
+                f"sets {key}={kwargs[key]!r}"
+            )
+        kwargs[key] = value
+    return kwargs
+
+
+def control_dt(env: gym.Env) -> float:
+    """Seconds per env step (``control_dt`` or ``dt`` of the unwrapped env)."""
+    base = env.unwrapped
+    for name in ("control_dt", "dt"):
+        dt = getattr(base, name, None)
+        if dt is not None:
+            return float(dt)
+    raise AttributeError(f"{type(base).__name__} has neither control_dt nor dt (s per step)")
+
+
+def make_eval_env(scenario: EvalScenario, agent: Agent, seconds: float) -> tuple[gym.Env, int]:
+    """Build the trial's env and the number of steps that make ``seconds``."""
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be a finite number > 0, got {seconds}")
+    kwargs = merged_env_kwargs(scenario, agent)
+    env = gym.make(scenario.env_id, **kwargs)
+    n_steps = max(1, round(seconds / control_dt(env)))
+    limit = env.spec.max_episode_steps if env.spec is not None else None
+    if limit is not None and limit < n_steps:
+        # a trial may be longer than a training episode: lift the time limit
+        env.close()
+        env = gym.make(scenario.env_id, max_episode_steps=n_steps, **kwargs)
+    return env, n_steps
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """What one run of an agent recorded: COM (n + 1, 3), actions (n, dU), largest tension."""
+
+    com_path: np.ndarray
+    actions: np.ndarray
+    max_tension: float
+
+
+def _com(info: Mapping[str, Any]) -> np.ndarray:
+    if "com" not in info:
+        raise KeyError("the env's info has no 'com' (centre of mass); the harness needs it")
+    return np.asarray(info["com"], dtype=np.float64).reshape(3)
+
+
+def rollout(
+    agent: Agent,
+    env: gym.Env,
+    n_steps: int,
+    seed: int,
+    condition: int | None = None,
+    deterministic: bool = True,
+) -> Rollout:
+    """Run ``agent`` on ``env`` for ``n_steps`` steps (or until the episode terminates)."""
+    options = None if condition is None else {"condition": int(condition)}
+    obs, info = env.reset(seed=seed, options=options)
+    coms, actions = [_com(info)], []
+    max_tension = float(info.get("max_tension", -np.inf))
+    state, episode_start = None, np.ones(1, dtype=bool)
+    for _ in range(n_steps):
+        action, state = agent.predict(
+            obs, state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        episode_start = np.zeros(1, dtype=bool)
+        obs, _, terminated, truncated, info = env.step(action)
+        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
+        coms.append(_com(info))
+        max_tension = max(max_tension, float(info.get("max_tension", -np.inf)))
+        if terminated or truncated:
+            break
+    return Rollout(
+        com_path=np.array(coms),
+        actions=np.array(actions),
+        max_tension=max_tension if np.isfinite(max_tension) else float("nan"),
+    )
+
+
+def _default_faces(env: gym.Env) -> Sequence[int | None]:
+    n = getattr(env.unwrapped, "n_conditions", None)
+    return list(range(int(n))) if n else [None]
+
+
+def run_trial(
+    agent: Agent,
+    scenario: str | EvalScenario | Any,
+    trial: int,
+    seconds: float = 60.0,
+    seed: int = 0,
+    faces: Sequence[int] | None = None,
+    agent_name: str | None = None,
+    deterministic: bool = True,
+    env_id: str = DEFAULT_ENV_ID,
+) -> TrialResult:
+    """Run trial ``trial`` of :func:`evaluate` on its own (what the table's workers call)."""
+    from stable_baselines3.common.utils import set_random_seed
+
+    agent = check_agent(agent)
+    scen = resolve_scenario(scenario, env_id)
+    env, n_steps = make_eval_env(scen, agent, seconds)
+    try:
+        face_list = list(faces) if faces is not None else _default_faces(env)
+        if not face_list:
+            raise ValueError("faces must not be empty")
+        face = face_list[trial % len(face_list)]
+        s = trial_seed(seed, trial)
+        set_random_seed(s)  # stochastic agents draw from the global generators
+        run = rollout(agent, env, n_steps, s, face, deterministic)
+        dt = control_dt(env)
+    finally:
+        env.close()
+    disp = run.com_path[-1, :2] - run.com_path[0, :2]
+    return TrialResult(
+        agent=agent_name or type(agent).__name__,
+        scenario=scen.name,
+        trial=trial,
+        seed=s,
+        face=-1 if face is None else int(face),
+        seconds=(run.com_path.shape[0] - 1) * dt,
+        distance=float(disp @ HEADING),
+        straight_distance=float(np.linalg.norm(disp)),
+        max_tension=run.max_tension,
+        com_path=run.com_path,
+    )
+
+
+def evaluate(
+    agent: Agent,
+    scenario: str | EvalScenario | Any = "normal",
+    n_trials: int = 5,
+    seconds: float = 60.0,
+    seed: int = 0,
+    faces: Sequence[int] | None = None,
+    agent_name: str | None = None,
+    deterministic: bool = True,
+    env_id: str = DEFAULT_ENV_ID,
+) -> EvalResult:
+    """Evaluate ``agent`` on ``scenario``: ``n_trials`` trials of ``seconds`` each (Table I).
+
+    Trial ``i`` starts on face ``faces[i % len(faces)]`` (default: every initial condition of
+    the env in turn) with seed ``trial_seed(seed, i)``.
+    """
+    if n_trials < 1:
+        raise ValueError(f"n_trials must be >= 1, got {n_trials}")
+    trials = tuple(
+        run_trial(agent, scenario, i, seconds, seed, faces, agent_name, deterministic, env_id)
+        for i in range(n_trials)
+    )
+    return EvalResult(trials[0].agent, trials[0].scenario, trials)

@@ -1,0 +1,65 @@
+"""Figures of the evaluation: centre-of-mass paths per agent and Table I as grouped bars."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no display needed
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sb3_mdgps.evaluation.paper import PAPER_ROWS  # noqa: E402
+from sb3_mdgps.evaluation.table import Table  # noqa: E402
+
+
+def plot_com_paths(table: Table, path: str | Path, scenario: str = "normal") -> Path:
+    """Top view of every trial's COM path on ``scenario``, one panel per agent."""
+    agents = [a for a in table.agents if (a, scenario) in table.cells]
+    if not agents:
+        raise ValueError(f"the table has no results on scenario {scenario!r}")
+    fig, axes = plt.subplots(
+        1, len(agents), figsize=(4 * len(agents), 4), squeeze=False, sharex=True, sharey=True
+    )
+    for ax, agent in zip(axes[0], agents, strict=True):
+        for trial in table.cells[(agent, scenario)].trials:
+            xy = trial.com_path[:, :2] - trial.com_path[0, :2]
+            ax.plot(xy[:, 0], xy[:, 1], label=f"face {trial.face}")
+        ax.set_title(agent)
+        ax.set_xlabel("x, heading (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("y (m)")
+    axes[0][-1].legend(fontsize="small")
+    fig.suptitle(f"Centre-of-mass paths, {PAPER_ROWS.get(scenario, scenario)}")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_table_bars(table: Table, path: str | Path) -> Path:
+    """Table I as a grouped bar chart: one group per scenario, one bar (+- std) per agent."""
+    n_agents = len(table.agents)
+    x = np.arange(len(table.scenarios))
+    width = 0.8 / max(n_agents, 1)
+    fig, ax = plt.subplots(figsize=(max(8.0, 1.2 * len(table.scenarios)), 4.5))
+    for i, agent in enumerate(table.agents):
+        cells = [table.cells.get((agent, s)) for s in table.scenarios]
+        means = [np.nan if c is None else c.mean_distance for c in cells]
+        stds = [0.0 if c is None else c.std_distance for c in cells]
+        ax.bar(x + (i - (n_agents - 1) / 2) * width, means, width, yerr=stds, label=agent)
+    ax.set_xticks(x, [PAPER_ROWS.get(s, s) for s in table.scenarios], rotation=30, ha="right")
+    ax.set_ylabel(f"distance along heading in {table.config.get('seconds', '?')} s (m)")
+    ax.axhline(0.0, color="black", linewidth=0.8)
+    ax.legend(fontsize="small")
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

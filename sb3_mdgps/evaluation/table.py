@@ -1,0 +1,213 @@
+"""The agents x scenarios runner of Table I, and its Markdown / CSV / JSON writers.
+
+Every (agent, scenario, trial) is one job. A job builds its agent from an
+:class:`~sb3_mdgps.evaluation.agents.AgentSpec` and its env from scratch and runs
+:func:`~sb3_mdgps.evaluation.harness.run_trial`, whose seed depends only on (seed, trial), so
+the table is the same for any number of worker processes.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_mdgps.evaluation.agents import AgentSpec
+from sb3_mdgps.evaluation.harness import DEFAULT_ENV_ID, EvalScenario, run_trial
+from sb3_mdgps.evaluation.paper import PAPER_ROWS, paper_value
+from sb3_mdgps.evaluation.results import EvalResult, TrialResult
+
+
+@dataclass(frozen=True)
+class Job:
+    spec: AgentSpec
+    scenario: str | EvalScenario
+    trial: int
+    seconds: float
+    seed: int
+    env_id: str
+
+    @property
+    def scenario_name(self) -> str:
+        return self.scenario if isinstance(self.scenario, str) else self.scenario.name
+
+
+def _run_job(job: Job) -> TrialResult:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker process
+    return run_trial(
+        job.spec.build(),
+        job.scenario,
+        job.trial,
+        seconds=job.seconds,
+        seed=job.seed,
+        agent_name=job.spec.name,
+        env_id=job.env_id,
+    )
+
+
+@dataclass
+class Table:
+    """Results of agents x scenarios; a missing cell is a scenario the agent skips."""
+
+    agents: list[str]
+    scenarios: list[str]
+    cells: dict[tuple[str, str], EvalResult]
+    config: dict[str, Any] = field(default_factory=dict)
+
+    # --- writers -----------------------------------------------------------------------
+    def rows(self, paper: bool = False) -> list[dict[str, Any]]:
+        """One flat record per (agent, scenario) cell, in table order."""
+        out = []
+        for agent in self.agents:
+            for scenario in self.scenarios:
+                cell = self.cells.get((agent, scenario))
+                if cell is None:
+                    continue
+                row = cell.summary()
+                if paper:
+                    ref = paper_value(agent, scenario)
+                    row["paper_mean"], row["paper_std"] = ref if ref else (None, None)
+                out.append(row)
+        return out
+
+    def to_markdown(self, paper: bool = False) -> str:
+        """Scenarios as rows, agents as columns: "mean ± std" metres (paper's figure beside)."""
+        head = "| scenario | " + " | ".join(self.agents) + " |"
+        lines = [head, "|---|" + "---:|" * len(self.agents)]
+        for scenario in self.scenarios:
+            cells = []
+            for agent in self.agents:
+                cell = self.cells.get((agent, scenario))
+                text = (
+                    "n/a"
+                    if cell is None
+                    else f"{cell.mean_distance:.2f} ± {cell.std_distance:.2f}"
+                )
+                ref = paper_value(agent, scenario) if paper else None
+                if ref is not None:
+                    text += f" (paper {ref[0]:.2f} ± {ref[1]:.2f})"
+                cells.append(text)
+            label = PAPER_ROWS.get(scenario, scenario)
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        return "\n".join(lines) + "\n"
+
+    def to_csv(self, paper: bool = False) -> str:
+        rows = self.rows(paper)
+        buf = io.StringIO()
+        if rows:
+            writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(rows)
+        return buf.getvalue()
+
+    def to_json(self, paper: bool = False) -> str:
+        trials = [t.to_dict() for c in self._ordered_cells() for t in c.trials]
+        doc = {
+            "config": self.config,
+            "agents": self.agents,
+            "scenarios": self.scenarios,
+            "cells": self.rows(paper),
+            "trials": trials,
+        }
+        return json.dumps(doc, indent=2) + "\n"
+
+    def _ordered_cells(self) -> Iterable[EvalResult]:
+        for agent in self.agents:
+            for scenario in self.scenarios:
+                if (agent, scenario) in self.cells:
+                    yield self.cells[(agent, scenario)]
+
+    def save(self, out_dir: str | Path, paper: bool = False, stem: str = "table1") -> list[Path]:
+        """Write ``<stem>.md``, ``.csv``, ``.json`` and the COM paths ``<stem>_paths.npz``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        for suffix, text in (
+            (".md", self.to_markdown(paper)),
+            (".csv", self.to_csv(paper)),
+            (".json", self.to_json(paper)),
+        ):
+            path = out / f"{stem}{suffix}"
+            path.write_text(text)
+            written.append(path)
+        paths = {
+            f"{t.agent}/{t.scenario}/{t.trial}": t.com_path
+            for c in self._ordered_cells()
+            for t in c.trials
+        }
+        np.savez_compressed(out / f"{stem}_paths.npz", **paths)
+        written.append(out / f"{stem}_paths.npz")
+        return written
+
+    @classmethod
+    def load(cls, out_dir: str | Path, stem: str = "table1") -> Table:
+        """Read a table written by :meth:`save` (COM paths included)."""
+        out = Path(out_dir)
+        doc = json.loads((out / f"{stem}.json").read_text())
+        with np.load(out / f"{stem}_paths.npz") as npz:
+            paths = {k: npz[k] for k in npz.files}
+        by_cell: dict[tuple[str, str], list[TrialResult]] = {}
+        for d in doc["trials"]:
+            d = dict(d, com_path=paths.get(f"{d['agent']}/{d['scenario']}/{d['trial']}"))
+            by_cell.setdefault((d["agent"], d["scenario"]), []).append(TrialResult.from_dict(d))
+        cells = {k: EvalResult(k[0], k[1], tuple(v)) for k, v in by_cell.items()}
+        return cls(doc["agents"], doc["scenarios"], cells, doc.get("config", {}))
+
+
+def run_table(
+    specs: Sequence[AgentSpec],
+    scenarios: Sequence[str | EvalScenario],
+    n_trials: int = 5,
+    seconds: float = 60.0,
+    seed: int = 0,
+    workers: int = 2,
+    progress: bool = True,
+    env_id: str = DEFAULT_ENV_ID,
+) -> Table:
+    """Evaluate every agent on every scenario it does not skip, ``workers`` processes wide."""
+    if n_trials < 1 or workers < 1:
+        raise ValueError(f"n_trials and workers must be >= 1, got {n_trials} and {workers}")
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"agent names must be unique, got {names}")
+    jobs = [
+        Job(spec, scenario, trial, seconds, seed, env_id)
+        for spec in specs
+        for scenario in scenarios
+        if (scenario if isinstance(scenario, str) else scenario.name) not in spec.skip
+        for trial in range(n_trials)
+    ]
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(jobs), desc="Table I trials", unit="trial", disable=not progress)
+    results: list[TrialResult] = []
+    try:
+        if workers == 1:
+            for job in jobs:
+                results.append(_run_job(job))
+                bar.update()
+        else:
+            # spawn: each worker starts clean (no inherited simulator or torch thread state)
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                for future in as_completed([pool.submit(_run_job, job) for job in jobs]):
+                    results.append(future.result())
+                    bar.update()
+    finally:
+        bar.close()
+    by_cell: dict[tuple[str, str], list[TrialResult]] = {}
+    for r in sorted(results, key=lambda r: r.trial):
+        by_cell.setdefault((r.agent, r.scenario), []).append(r)
+    cells = {k: EvalResult(k[0], k[1], tuple(v)) for k, v in by_cell.items()}
+    scenario_names = [s if isinstance(s, str) else s.name for s in scenarios]
+    config = {"n_trials": n_trials, "seconds": seconds, "seed": seed, "env_id": env_id}
+    return Table(names, scenario_names, cells, config)
