@@ -220,6 +220,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._observation = self._sensors(
             self._clean_observation(state, np.zeros((N_NODES, 3))), None, self.np_random
         )
+        if self.render_mode == "human":
+            self.render()
         return self._observation_out(), self._info(state)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

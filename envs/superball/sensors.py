@@ -80,70 +80,66 @@ def check_observation_mode(mode: str) -> str:
 
 
 def rod_axes(node_pos: np.ndarray) -> np.ndarray:
-    """Unit axes (6, 3) of the rods, from end 0 to end 1, for node positions (12, 3)."""
-    d = node_pos[RODS[:, 1]] - node_pos[RODS[:, 0]]
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    """Unit axes (..., 6, 3) of the rods, from end 0 to end 1, for node positions (..., 12, 3)."""
+    d = node_pos[..., RODS[:, 1], :] - node_pos[..., RODS[:, 0], :]
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
 def end_cap_axes(node_pos: np.ndarray) -> np.ndarray:
-    """Outward unit axes (12, 3): for each end cap, from its rod's centre towards the cap."""
-    return rod_axes(node_pos)[_NODE_ROD] * _OUTWARD_SIGN[:, None]
+    """Outward unit axes (..., 12, 3): for each end cap, from its rod's centre towards it."""
+    return rod_axes(node_pos)[..., _NODE_ROD, :] * _OUTWARD_SIGN[:, None]
 
 
 def accelerometers(node_pos: np.ndarray, node_acc: np.ndarray, gravity: np.ndarray) -> np.ndarray:
-    """End-cap accelerometer readings (12,) in m/s^2 along each cap's outward rod axis.
+    """End-cap accelerometer readings (..., 12) in m/s^2 along each cap's outward rod axis.
 
-    Specific-force model: ``(a_i - g) . u_i`` for node accelerations ``a`` (12, 3), the
+    Specific-force model: ``(a_i - g) . u_i`` for node accelerations ``a`` (..., 12, 3), the
     world's gravity vector ``g`` (3,) and the outward axes ``u`` of :func:`end_cap_axes`.
     """
     f = np.asarray(node_acc, dtype=np.float64) - np.asarray(gravity, dtype=np.float64)
-    return np.einsum("ij,ij->i", f, end_cap_axes(node_pos))
+    return np.einsum("...ij,...ij->...i", f, end_cap_axes(node_pos))
 
 
 def rod_angles(
     node_pos: np.ndarray, node_vel: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Elevation, rotation (azimuth) and their rates (each (6,), rad and rad/s) of the rods.
+    """Elevation, rotation (azimuth) and their rates (each (..., 6), rad and rad/s).
 
-    The axis rate is ``du/dt = (dv - (dv . u) u) / |d|`` with ``d`` the end-0-to-end-1
-    vector and ``dv`` its rate; the angle rates follow from differentiating
-    ``asin(u_z)`` and ``atan2(u_y, u_x)``.  At a vertical rod the azimuth rate is singular
-    (a real magnetometer heading is too); it is floored and saturates at the sensor range.
+    Inputs are node positions and velocities (..., 12, 3).  The axis rate is
+    ``du/dt = (dv - (dv . u) u) / |d|`` with ``d`` the end-0-to-end-1 vector and ``dv`` its
+    rate; the angle rates follow from differentiating ``asin(u_z)`` and ``atan2(u_y, u_x)``.
+    At a vertical rod the azimuth rate is singular (a real magnetometer heading is too); it
+    is floored and saturates at the sensor range.
     """
-    d = node_pos[RODS[:, 1]] - node_pos[RODS[:, 0]]
-    dv = node_vel[RODS[:, 1]] - node_vel[RODS[:, 0]]
-    length = np.linalg.norm(d, axis=1)
-    u = d / length[:, None]
-    du = (dv - np.einsum("ij,ij->i", dv, u)[:, None] * u) / length[:, None]
-    horizontal_sq = u[:, 0] ** 2 + u[:, 1] ** 2
+    d = node_pos[..., RODS[:, 1], :] - node_pos[..., RODS[:, 0], :]
+    dv = node_vel[..., RODS[:, 1], :] - node_vel[..., RODS[:, 0], :]
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    u = d / length
+    du = (dv - np.einsum("...ij,...ij->...i", dv, u)[..., None] * u) / length
+    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+    horizontal_sq = ux**2 + uy**2
     horizontal = np.sqrt(horizontal_sq)
-    elevation = np.arctan2(u[:, 2], horizontal)
-    rotation = np.arctan2(u[:, 1], u[:, 0])
+    elevation = np.arctan2(uz, horizontal)
+    rotation = np.arctan2(uy, ux)
     # d/dt asin(u_z) = du_z / cos(elevation), and cos(elevation) = |u_xy|.
-    elevation_rate = du[:, 2] / np.maximum(horizontal, _TINY)
-    rotation_rate = (u[:, 0] * du[:, 1] - u[:, 1] * du[:, 0]) / np.maximum(horizontal_sq, _TINY)
+    elevation_rate = du[..., 2] / np.maximum(horizontal, _TINY)
+    rotation_rate = (ux * du[..., 1] - uy * du[..., 0]) / np.maximum(horizontal_sq, _TINY)
     return elevation, rotation, elevation_rate, rotation_rate
 
 
 def full_observation(
     motor_pos: np.ndarray, node_pos: np.ndarray, node_vel: np.ndarray
 ) -> np.ndarray:
-    """The clean 36-D full observation (layout: the ``FULL_*`` slices of this module)."""
-    obs = np.empty(FULL_DIM)
-    obs[FULL_MOTOR_POS] = motor_pos
-    (
-        obs[FULL_ELEVATION],
-        obs[FULL_ROTATION],
-        obs[FULL_ELEVATION_RATE],
-        obs[FULL_ROTATION_RATE],
-    ) = rod_angles(node_pos, node_vel)
-    return obs
+    """The clean full observation (..., 36) (layout: the ``FULL_*`` slices of this module)
+    from motor positions (..., 12) and node positions and velocities (..., 12, 3)."""
+    motor_pos = np.asarray(motor_pos, dtype=np.float64)
+    return np.concatenate([motor_pos, *rod_angles(node_pos, node_vel)], axis=-1)
 
 
 def limited_observation(
     node_pos: np.ndarray, node_acc: np.ndarray, gravity: np.ndarray
 ) -> np.ndarray:
-    """The clean 12-D limited observation: the accelerometers of :func:`accelerometers`."""
+    """The clean limited observation (..., 12): the readings of :func:`accelerometers`."""
     return accelerometers(node_pos, node_acc, gravity)
 
 

@@ -135,6 +135,19 @@ def test_full_observation_layout():
     np.testing.assert_array_equal(obs[FULL_ROTATION_RATE], rot_rate)
 
 
+def test_sensors_broadcast_over_robots():
+    rng = np.random.default_rng(11)
+    nodes = np.stack([_rotated_nodes(Rotation.random(random_state=k)) for k in range(4)])
+    vel, acc = rng.normal(size=(4, 12, 3)), rng.normal(size=(4, 12, 3))
+    motors = rng.uniform(8, 40, size=(4, 12))
+    batched_full = full_observation(motors, nodes, vel)
+    batched_acc = accelerometers(nodes, acc, G)
+    assert batched_full.shape == (4, FULL_DIM) and batched_acc.shape == (4, 12)
+    for k in range(4):
+        np.testing.assert_allclose(batched_full[k], full_observation(motors[k], nodes[k], vel[k]))
+        np.testing.assert_allclose(batched_acc[k], accelerometers(nodes[k], acc[k], G))
+
+
 @pytest.mark.parametrize("mode,dim", [("full", 36), ("limited", 12), ("state", 96)])
 def test_bounds_shapes_and_order(mode, dim):
     low, high = observation_bounds(mode, NORMAL)
