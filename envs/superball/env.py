@@ -16,7 +16,6 @@ from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
-import pybullet as pb
 from gymnasium import spaces
 
 from envs.superball import render as rendering
@@ -43,8 +42,6 @@ CONTROL_DT = 0.1
 #: Number of initial conditions: the six ring faces (Sec. V).
 N_CONDITIONS = len(RING_FACES)
 _RESET_OPTIONS = ("face", "condition", "snapshot")
-#: m, height the robot is lifted to between episodes, far clear of any terrain.
-_CLEAR_HEIGHT = 100.0
 
 
 class ActionProjector(Protocol):
@@ -206,8 +203,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             return self._observation_out(), self._info()
 
         face = self._face_from_options(options)
-        self._drop_contacts()
-        self.robot.place_on_face(face)
+        self.robot.place_on_face(face)  # drops stale contacts: resets do not see history
         self._face = face
         state = self.robot.state()
         self._com = self.robot.com()
@@ -312,8 +308,6 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
                 "options['snapshot'] must come from this env's snapshot(), got "
                 f"{type(snap).__name__}"
             )
-        # A snapshot taken right after a reset holds no contacts: drop the current ones too.
-        self._drop_contacts()
         self.world.restore_state(snap.world_token)
         if not keep_rng:
             self.np_random.bit_generator.state = snap.rng_state
@@ -323,18 +317,6 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._node_vel = snap.node_vel.copy()
         self._observation = snap.observation.copy()
         self._held_targets = snap.held_targets.copy()
-
-    def _drop_contacts(self) -> None:
-        """Forget the previous episode's contacts before placing the robot.
-
-        PyBullet keeps contact manifolds, with their warm-start impulses, across teleports, so
-        without this a reset would depend on the episode before it.  Lifting the robot clear
-        of the ground and running collision detection drops them: every reset then matches a
-        fresh env's, and a restored snapshot gets back exactly the contacts it held.
-        """
-        lifted = self.robot.node_positions() + np.array([0.0, 0.0, _CLEAR_HEIGHT])
-        self.robot.set_node_configuration(lifted)
-        pb.performCollisionDetection(physicsClientId=self.world.client)
 
     def _face_from_options(self, options: dict[str, Any]) -> int:
         given = {k: options[k] for k in ("face", "condition") if k in options}
