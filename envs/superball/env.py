@@ -74,8 +74,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         terrain, gravity_scale, robot, failed_end_cap, obs_noise, obs_dropout: override the
             preset's field (``None`` keeps the preset's value).  ``failed_end_cap`` (0..11):
             that end cap's sensors read as dropped and its motor ignores the commands,
-            holding the commandable angle nearest its reset angle (the motors start below
-            the command range, and the robot clips targets into it).
+            holding its reset angle (clipped into the command range).
         velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
         physics_dt: physics step (s); ``None`` takes the world's default.
         safe_actions: replace each action by its nearest safe action (Sec. IV.A); the

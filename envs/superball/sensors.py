@@ -146,8 +146,8 @@ def limited_observation(
 def motor_position_range(params: SuperBallParams) -> tuple[float, float]:
     """Measuring range (rad) of a motor's position: the spool's whole range.
 
-    Wider than the agent's command range: the motors start from ``initial_motor_angle``
-    (NTRT's 0.95 m rest length), which lies below it.
+    Wider than the agent's command range, so that every angle the spool can reach (e.g. a
+    reset angle outside the command range) reads true instead of saturating.
     """
     return params.spool_min_angle, params.spool_max_angle
 
