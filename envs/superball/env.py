@@ -54,6 +54,7 @@ class ActionProjector(Protocol):
 class _EnvSnapshot:
     """Everything needed to continue an episode bit-for-bit."""
 
+    owner: int  # id() of the env that took it: PyBullet state ids are per client
     world_token: Any
     rng_state: dict[str, Any]
     face: int
@@ -280,6 +281,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._observation is None:
             raise RuntimeError("call reset() before snapshot()")
         return _EnvSnapshot(
+            owner=id(self),
             world_token=self.world.save_state(),
             rng_state=self.np_random.bit_generator.state,
             face=self._face,
@@ -307,6 +309,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
                 "options['snapshot'] must come from this env's snapshot(), got "
                 f"{type(snap).__name__}"
             )
+        if snap.owner != id(self):
+            raise ValueError("options['snapshot'] was taken by another env instance")
         self.world.restore_state(snap.world_token)
         if not keep_rng:
             self.np_random.bit_generator.state = snap.rng_state

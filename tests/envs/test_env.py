@@ -323,6 +323,10 @@ def test_bad_arguments_raise(make_env):
     ]:
         with pytest.raises(ValueError, match=match):
             env.reset(options=options)
+    other = make_env("full")
+    other.reset(seed=0)
+    with pytest.raises(ValueError, match="another env"):
+        env.reset(options={"snapshot": other.snapshot()})
 
 
 # --- rendering -----------------------------------------------------------------------------
