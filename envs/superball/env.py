@@ -86,6 +86,13 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: ``None``, ``"rgb_array"`` (offscreen, camera following the robot) or
             ``"human"`` (PyBullet GUI).
         render_width, render_height: image size of ``"rgb_array"`` (pixels).
+
+    ``info`` (from ``reset`` and ``step``): ``state`` (96-D, :mod:`envs.superball.state`,
+    noise-free), ``distance`` (m along +x since the reset), ``com`` (world frame, m),
+    ``max_tension`` (largest cable tension since the reset, N), ``face`` (the reset's ring
+    face); from ``step`` also ``action_projected`` (the action after clipping and, with
+    ``safe_actions``, projection; a failed end cap's motor still ignores its entry) and
+    ``projection_distance`` (L1 distance the projection moved it; 0 without projection).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}

@@ -220,6 +220,9 @@ class SensorNoise:
     keep the value of the first observation after a reset.  The first observation after a
     reset is never dropped (there is nothing to repeat).
 
+    The paper gives the noise's *variance* as 10 % of the range; a variance (units squared)
+    cannot be a fraction of a range (units), so we read it as the standard deviation.
+
     All randomness comes from the ``rng`` passed to :meth:`__call__` (the env's
     ``np_random``), so a seeded env is reproducible.
     """
