@@ -31,10 +31,11 @@ _EPS = np.zeros((9, 3))
 for _i, _j, _k, _s in [(0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1), (1, 0, 2, -1), (2, 1, 0, -1),
                        (0, 2, 1, -1)]:
     _EPS[3 * _i + _j, _k] = _s
-# z axis of a unit quaternion (x, y, z, w): quadratic form q q^T @ _QZ + e_z.
+# z axis of a unit quaternion (x, y, z, w) as the quadratic form q q^T @ _QZ:
+# (2(xz + wy), 2(yz - wx), 1 - 2(x^2 + y^2)), where 1 = x^2 + y^2 + z^2 + w^2.
 _QZ = np.zeros((16, 3))
 for (_a, _b), _col, _s in [((0, 2), 0, 2), ((3, 1), 0, 2), ((1, 2), 1, 2), ((3, 0), 1, -2),
-                           ((0, 0), 2, -2), ((1, 1), 2, -2)]:
+                           ((0, 0), 2, -1), ((1, 1), 2, -1), ((2, 2), 2, 1), ((3, 3), 2, 1)]:
     _QZ[4 * _a + _b, _col] += _s
 _EZ = np.array([0.0, 0.0, 1.0])
 _CLEAR_HEIGHT = 100.0  # m: lift that takes every rod clear of the terrain and of other robots
@@ -108,7 +109,6 @@ class SuperBallRobot:
         )
         self._damping = np.full(g.N_CABLES, params.cable_damping)
         self._qz_h = _QZ * self._h
-        self._ez_h = _EZ * self._h
         # NTRT's rods are solid cylinders (Bullet's capsule inertia is a box approximation).
         self._inertia_t = params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
         self._inertia_a = 0.5 * params.rod_mass * params.rod_radius**2
@@ -129,6 +129,9 @@ class SuperBallRobot:
             (rows[:, None] * 6 * g.N_RODS + cols[:, None] + np.arange(6)[None, :]).ravel()
         )
         self._jac = np.zeros((g.N_CABLES, 6 * g.N_RODS))
+        # diagonal of the damping system: 1/c for taut cables, a pin (1e12) for slack ones
+        self._pin = np.full(g.N_CABLES, 1e12)
+        self._pin_to_inv_c = 1.0 / self._damping - self._pin
 
         self._body_ids = self._create_bodies()
         self._rest = np.empty(g.N_CABLES)
@@ -136,6 +139,7 @@ class SuperBallRobot:
         self._motor_vel = np.zeros(g.N_ACTUATED)
         self._last_tension = np.zeros(g.N_CABLES)
         self._max_tension = 0.0
+        self._motors_idle = False
         self.reset_motors(np.full(g.N_ACTUATED, params.initial_motor_angle))
         world.add_robot(self)
 
@@ -194,6 +198,7 @@ class SuperBallRobot:
         self._rest[g.N_ACTUATED :] = self.params.passive_rest_length
         self._target[:] = self._rest[: g.N_ACTUATED]
         self._motor_vel[:] = 0.0
+        self._motors_idle = True
         self._last_tension[:] = 0.0
         self._max_tension = 0.0
 
@@ -201,6 +206,7 @@ class SuperBallRobot:
         """Command motor angles (12,) rad, clipped to [motor_min_angle, motor_max_angle]."""
         theta = self._check_angles(theta)
         self._target[:] = self.params.angle_to_rest_length(theta)
+        self._motors_idle = False
 
     def _check_angles(self, theta: np.ndarray, clip: bool = True) -> np.ndarray:
         """Validate (12,) angles; clip to the command range, or require the spool range."""
@@ -248,6 +254,8 @@ class SuperBallRobot:
     def _update_motors(self, dt: float) -> None:
         """Move actuated rest lengths towards their targets at ``cable_speed``; a motor does
         not reel in (shorten its cable) while that cable's tension exceeds ``tension_cap``."""
+        if self._motors_idle:  # every motor at its target: nothing moves
+            return
         rest = self._rest[: g.N_ACTUATED]
         step = self.params.cable_speed * dt
         delta = np.minimum(np.maximum(self._target - rest, -step), step)
@@ -255,36 +263,36 @@ class SuperBallRobot:
         rest += delta
         # dL0 = -spool * dtheta
         self._motor_vel[:] = delta * (-1.0 / (self.params.spool_length_per_rad * dt))
+        self._motors_idle = not delta.any() and bool((rest == self._target).all())
 
     # ------------------------------------------------------------------ state reads
     def _read(self) -> np.ndarray:
         """(6, 13) rows [position, linear velocity, quaternion xyzw, angular velocity]."""
-        c = self._client
-        rows = []
+        c, pose, vel = self._client, pb.getBasePositionAndOrientation, pb.getBaseVelocity
+        flat: list[float] = []
         for body in self._body_ids:
-            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-            lin, ang = pb.getBaseVelocity(body, physicsClientId=c)
-            rows.append((*pos, *lin, *orn, *ang))
-        return np.array(rows)
+            pos, orn = pose(body, physicsClientId=c)
+            lin, ang = vel(body, physicsClientId=c)
+            flat += pos
+            flat += lin
+            flat += orn
+            flat += ang
+        return np.array(flat).reshape(g.N_RODS, 13)
 
     def _stacked(self, raw: np.ndarray) -> np.ndarray:
-        """Rows [p_r, v_r] (6) and [h a_r, h w_r x a_r] (6): a (12, 6) array."""
+        """Rows [p_r, v_r] (6) over rows [h a_r, h w_r x a_r] (6): a (12, 6) array."""
         q = raw[:, 6:10]
-        ha = (q[:, :, None] * q[:, None, :]).reshape(g.N_RODS, 16) @ self._qz_h + self._ez_h
+        ha = (q[:, :, None] * q[:, None, :]).reshape(g.N_RODS, 16) @ self._qz_h
         hwa = (raw[:, 10:13, None] * ha[:, None, :]).reshape(g.N_RODS, 9) @ _EPS
-        out = np.empty((2 * g.N_RODS, 6))
-        out[: g.N_RODS] = raw[:, :6]
-        out[g.N_RODS :, :3] = ha
-        out[g.N_RODS :, 3:] = hwa
-        return out
+        return np.concatenate((raw[:, :6], np.concatenate((ha, hwa), axis=1)))
 
     def _cables(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cable vectors d (24, 3), lengths L (24,) and rates dL/dt (24,)."""
         dd = self._G @ stacked
         d = dd[:, :3]
-        length = np.sqrt(np.einsum("ij,ij->i", d, d))
-        rate = np.einsum("ij,ij->i", d, dd[:, 3:]) / length
-        return d, length, rate
+        dots = (dd.reshape(g.N_CABLES, 2, 3) * d[:, None, :]).sum(axis=2)  # d.d, d.d'
+        length = np.sqrt(dots[:, 0])
+        return d, length, dots[:, 1] / length
 
     def node_positions(self) -> np.ndarray:
         """Rod-end positions (12, 3), world frame, m."""
@@ -324,32 +332,34 @@ class SuperBallRobot:
 
     # ------------------------------------------------------------------ physics step
     def _step_tension(
-        self, stacked: np.ndarray, d: np.ndarray, length: np.ndarray, rate: np.ndarray,
-        dt: float,
+        self, ha: np.ndarray, n: np.ndarray, length: np.ndarray, rate: np.ndarray, dt: float
     ) -> np.ndarray:
         """Tensions (24,) for one physics step: the cable law of :func:`cable_tension` with the
         damping term taken at the end of the step (linearly implicit Euler).
 
-        Explicit damping needs ``dt * c * |J M^-1 J^T| < 2`` (under 1 ms at NTRT's
-        c = 200 N s/m); evaluating ``c dL/dt`` at the step's end velocity is stable at any step.
-        With ``A = J M^-1 J^T`` (cable-space inverse mass; gravity moves all ends alike and
-        drops out) the end rate is ``dL/dt + dt A (-T_s - T_d)``, so for the taut cables
-        ``(1/c + dt A) T_d = dL/dt - dt A T_s``.  The damping is then clipped to the spring.
+        ``ha`` (6, 3) holds h a_r, ``n`` (24, 3) the cables' unit vectors.  Explicit damping
+        needs ``dt * eig(c J M^-1 J^T) < 2``: under 1.5 ms at NTRT's c = 200 N s/m.  Taking
+        ``T_d = c dL/dt`` at the velocity the damping itself leaves at the step's end,
+        ``dL/dt - dt A T_d`` with ``A = J M^-1 J^T`` (cable-space inverse mass), gives
+        ``(1/c + dt A) T_d = dL/dt`` over the taut cables: stable at any step, and exactly 0
+        at rest, so equilibria do not depend on the step.  The springs stay explicit
+        (symplectic Euler, stable for omega_max dt < 2).  ``T_d`` is then clipped to the
+        spring term as in the law.
         """
-        spring = self._stiffness * np.maximum(length - self._rest, 0.0)
-        taut = length > self._rest
-        n = d / length[:, None]
+        stretch = length - self._rest
+        taut = stretch > 0.0
+        spring = self._stiffness * (stretch * taut)
         n2 = np.concatenate((n, n))
-        rho = self._S_ends @ stacked[g.N_RODS :, :3]
-        rxn = (rho[:, :, None] * n2[:, None, :]).reshape(2 * g.N_CABLES, 9) @ _EPS
-        jac = self._jac
-        jac.flat[self._jac_index] = (np.concatenate((n2, rxn), axis=1) * self._end_scale).ravel()
-        a_mat = jac @ jac.T
-        system = dt * a_mat
+        rxn = ((self._S_ends @ ha)[:, :, None] * n2[:, None, :]).reshape(2 * g.N_CABLES, 9)
+        jac = self._jac  # J M^-1/2, (24, 36)
+        jac.flat[self._jac_index] = (
+            np.concatenate((n2, rxn @ _EPS), axis=1) * self._end_scale
+        ).ravel()
+        system = jac @ jac.T
+        system *= dt
         # slack cables: a huge diagonal pins their damping at 0 and keeps the system SPD
-        system.flat[:: g.N_CABLES + 1] += np.where(taut, 1.0 / self._damping, 1e12)
-        rhs = np.where(taut, rate, 0.0)
-        _, damp, info = _dposv(system, rhs, lower=1)
+        system.flat[:: g.N_CABLES + 1] += self._pin + taut * self._pin_to_inv_c
+        _, damp, info = _dposv(system, rate * taut, lower=1, overwrite_a=1, overwrite_b=1)
         if info != 0:
             raise FloatingPointError(f"implicit cable damping: dposv failed (info={info})")
         return spring + np.minimum(np.maximum(damp, -spring), spring)
@@ -358,27 +368,36 @@ class SuperBallRobot:
         """Motor update and cable forces for one physics step of ``dt`` seconds.
 
         Called by :meth:`World.step` before ``stepSimulation``; PyBullet clears external
-        forces after every step.  Per rod the cable forces are summed into one force at the
-        centre of mass and one torque ``h a x sum_ends s F``.
+        forces after every step.
         """
+        self._apply(self._wrenches(dt))
+
+    def _wrenches(self, dt: float) -> list[list[float]]:
+        """Update the motors and return per rod the cable force (rows 0-5), torque (rows
+        6-11) and centre of mass (rows 12-17): one force at the centre and one torque
+        ``h a x sum_ends s F`` replace the 48 end forces."""
         self._update_motors(dt)
-        stacked = self._stacked(self._read())
+        raw = self._read()
+        stacked = self._stacked(raw)
+        ha = stacked[g.N_RODS :, :3]
         d, length, rate = self._cables(stacked)
-        tension = self._step_tension(stacked, d, length, rate, dt)
+        n = d / length[:, None]
+        tension = self._step_tension(ha, n, length, rate, dt)
         self._last_tension = tension
         tmax = tension.max()
         if tmax > self._max_tension:
             self._max_tension = float(tmax)
-        gen = self._neg_GT @ ((tension / length)[:, None] * d)  # (12, 3): [F_r; sum s F]
-        torque = (stacked[g.N_RODS :, :3, None] * gen[g.N_RODS :, None, :]).reshape(
-            g.N_RODS, 9
-        ) @ _EPS
-        forces, torques = gen[: g.N_RODS].tolist(), torque.tolist()
-        com = stacked[: g.N_RODS, :3].tolist()
-        c, world_frame = self._client, pb.WORLD_FRAME
-        for body, f, t, x in zip(self._body_ids, forces, torques, com, strict=True):
-            pb.applyExternalForce(body, -1, f, x, world_frame, physicsClientId=c)
-            pb.applyExternalTorque(body, -1, t, world_frame, physicsClientId=c)
+        gen = self._neg_GT @ (tension[:, None] * n)  # (12, 3): [F_r; sum_ends s F]
+        torque = (ha[:, :, None] * gen[g.N_RODS :, None, :]).reshape(g.N_RODS, 9) @ _EPS
+        return np.concatenate((gen[: g.N_RODS], torque, raw[:, :3])).tolist()
+
+    def _apply(self, wrenches: list[list[float]]) -> None:
+        """Apply :meth:`_wrenches`' output: 12 PyBullet calls."""
+        c, world_frame, n_rods = self._client, pb.WORLD_FRAME, g.N_RODS
+        force, moment = pb.applyExternalForce, pb.applyExternalTorque
+        for i, body in enumerate(self._body_ids):
+            force(body, -1, wrenches[i], wrenches[2 * n_rods + i], world_frame, physicsClientId=c)
+            moment(body, -1, wrenches[n_rods + i], world_frame, physicsClientId=c)
 
     # ------------------------------------------------------------------ placement
     def set_node_configuration(
@@ -459,7 +478,7 @@ class SuperBallRobot:
         return {
             "rest": self._rest.copy(), "target": self._target.copy(),
             "motor_vel": self._motor_vel.copy(), "last_tension": self._last_tension.copy(),
-            "max_tension": self._max_tension,
+            "max_tension": self._max_tension, "motors_idle": self._motors_idle,
         }
 
     def set_internal_state(self, s: dict[str, Any]) -> None:
@@ -469,3 +488,4 @@ class SuperBallRobot:
         self._motor_vel[:] = s["motor_vel"]
         self._last_tension = s["last_tension"].copy()
         self._max_tension = s["max_tension"]
+        self._motors_idle = s["motors_idle"]
