@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -84,13 +85,21 @@ def merged_env_kwargs(scenario: EvalScenario, agent: Agent) -> dict[str, Any]:
 
 
 def control_dt(env: gym.Env) -> float:
-    """Seconds per env step (``control_dt`` or ``dt`` of the unwrapped env)."""
+    """Seconds per env step: ``control_dt`` or ``dt`` of the unwrapped env, else the
+    ``CONTROL_DT`` constant of the module defining it (SuperBall-v0's)."""
     base = env.unwrapped
-    for name in ("control_dt", "dt"):
-        dt = getattr(base, name, None)
+    module = sys.modules.get(type(base).__module__)
+    for dt in (
+        getattr(base, "control_dt", None),
+        getattr(base, "dt", None),
+        getattr(module, "CONTROL_DT", None),
+    ):
         if dt is not None:
             return float(dt)
-    raise AttributeError(f"{type(base).__name__} has neither control_dt nor dt (s per step)")
+    raise AttributeError(
+        f"{type(base).__name__} has no control_dt or dt attribute, nor does its module a "
+        "CONTROL_DT (seconds per step)"
+    )
 
 
 def make_eval_env(scenario: EvalScenario, agent: Agent, seconds: float) -> tuple[gym.Env, int]:
@@ -172,8 +181,6 @@ def run_trial(
     env_id: str = DEFAULT_ENV_ID,
 ) -> TrialResult:
     """Run trial ``trial`` of :func:`evaluate` on its own (what the table's workers call)."""
-    from stable_baselines3.common.utils import set_random_seed
-
     agent = check_agent(agent)
     scen = resolve_scenario(scenario, env_id)
     env, n_steps = make_eval_env(scen, agent, seconds)
@@ -183,7 +190,10 @@ def run_trial(
             raise ValueError("faces must not be empty")
         face = face_list[trial % len(face_list)]
         s = trial_seed(seed, trial)
-        set_random_seed(s)  # stochastic agents draw from the global generators
+        if not deterministic:  # stochastic SB3 agents draw from the global generators
+            from stable_baselines3.common.utils import set_random_seed
+
+            set_random_seed(s)
         run = rollout(agent, env, n_steps, s, face, deterministic)
         dt = control_dt(env)
     finally:

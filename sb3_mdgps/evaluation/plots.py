@@ -20,7 +20,7 @@ def plot_com_paths(table: Table, path: str | Path, scenario: str = "normal") -> 
     if not agents:
         raise ValueError(f"the table has no results on scenario {scenario!r}")
     fig, axes = plt.subplots(
-        1, len(agents), figsize=(4 * len(agents), 4), squeeze=False, sharex=True, sharey=True
+        1, len(agents), figsize=(4 * len(agents), 4), squeeze=False
     )
     for ax, agent in zip(axes[0], agents, strict=True):
         for trial in table.cells[(agent, scenario)].trials:

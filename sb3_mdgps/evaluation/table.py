@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import sys
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -41,11 +42,11 @@ class Job:
 
 
 def _run_job(job: Job) -> TrialResult:
-    import torch
-
-    torch.set_num_threads(1)  # one core per worker process
+    agent = job.spec.build()
+    if "torch" in sys.modules:  # a network agent: one core per worker process
+        sys.modules["torch"].set_num_threads(1)
     return run_trial(
-        job.spec.build(),
+        agent,
         job.scenario,
         job.trial,
         seconds=job.seconds,
