@@ -389,3 +389,20 @@ def test_safe_actions_command_the_projected_action(make_env):
     np.testing.assert_array_equal(info["state"], info_plain["state"])
     with pytest.raises(ValueError, match="safe_actions is False"):
         SuperBallEnv("state", action_projector=projector)
+
+
+def test_registered_episode_truncates_at_600_steps_and_returns_the_distance():
+    env = gym.make("SuperBall-v0", observation_mode="limited")
+    try:
+        env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        total, steps, truncated = 0.0, 0, False
+        while not truncated:
+            _, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 12))
+            assert not terminated
+            total += reward
+            steps += 1
+        assert steps == 600
+        assert total == pytest.approx(info["distance"], abs=1e-9)
+    finally:
+        env.close()
