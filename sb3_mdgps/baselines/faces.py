@@ -24,3 +24,25 @@ def ground_ring_face(states: np.ndarray) -> np.ndarray:
         raise ValueError(f"expected {STATE_DIM}-D states, got shape {x.shape}")
     z = x[..., NODE_POS].reshape(*x.shape[:-1], N_NODES, 3)[..., 2]
     return z[..., RING_FACE_NODES].mean(axis=-1).argmin(axis=-1)
+
+
+def ring_progress(faces: np.ndarray, dt: float) -> tuple[int, float]:
+    """Forward flops and the longest wait for one, from ground faces sampled every ``dt`` s.
+
+    A flop is a change to the next face of the ring (k -> k + 1 mod 6); changes back and
+    forth (rocking on an edge) do not count. The longest wait runs from the start, between
+    flops, and from the last flop to the end.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    if f.ndim != 1 or f.size < 1:
+        raise ValueError(f"faces must be a non-empty 1-D sequence, got shape {f.shape}")
+    n_faces = len(RING_FACES)
+    times, current = [0.0], int(f[0])
+    for i, face in enumerate(f[1:], start=1):
+        if face == (current + 1) % n_faces:
+            times.append(i * dt)
+            current = int(face)
+        elif face != current and (current - face) % n_faces != 1:
+            current = int(face)  # skipped or jumped (not a flop); follow the robot
+    times.append((f.size - 1) * dt)
+    return len(times) - 2, float(np.diff(times).max())

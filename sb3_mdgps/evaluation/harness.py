@@ -119,11 +119,13 @@ def make_eval_env(scenario: EvalScenario, agent: Agent, seconds: float) -> tuple
 
 @dataclass(frozen=True)
 class Rollout:
-    """What one run of an agent recorded: COM (n + 1, 3), actions (n, dU), largest tension."""
+    """What one run of an agent recorded: COM (n + 1, 3), actions (n, dU), largest tension,
+    and the env's full states (n + 1, dX) where its info has ``"state"`` (else None)."""
 
     com_path: np.ndarray
     actions: np.ndarray
     max_tension: float
+    states: np.ndarray | None = None
 
 
 def _com(info: Mapping[str, Any]) -> np.ndarray:
@@ -143,7 +145,7 @@ def rollout(
     """Run ``agent`` on ``env`` for ``n_steps`` steps (or until the episode terminates)."""
     options = None if condition is None else {"condition": int(condition)}
     obs, info = env.reset(seed=seed, options=options)
-    coms, actions = [_com(info)], []
+    coms, actions, states = [_com(info)], [], [info.get("state")]
     max_tension = float(info.get("max_tension", -np.inf))
     state, episode_start = None, np.ones(1, dtype=bool)
     for _ in range(n_steps):
@@ -154,6 +156,7 @@ def rollout(
         obs, _, terminated, truncated, info = env.step(action)
         actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
         coms.append(_com(info))
+        states.append(info.get("state"))
         max_tension = max(max_tension, float(info.get("max_tension", -np.inf)))
         if terminated or truncated:
             break
@@ -161,6 +164,7 @@ def rollout(
         com_path=np.array(coms),
         actions=np.array(actions),
         max_tension=max_tension if np.isfinite(max_tension) else float("nan"),
+        states=None if any(x is None for x in states) else np.array(states),
     )
 
 
