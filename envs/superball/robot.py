@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as pb
+from scipy.linalg.blas import dsyrk as _dsyrk
 from scipy.linalg.lapack import dposv as _dposv
 
 from envs.superball import geometry as g
@@ -129,9 +130,7 @@ class SuperBallRobot:
             (rows[:, None] * 6 * g.N_RODS + cols[:, None] + np.arange(6)[None, :]).ravel()
         )
         self._jac = np.zeros((g.N_CABLES, 6 * g.N_RODS))
-        # diagonal of the damping system: 1/c for taut cables, a pin (1e12) for slack ones
-        self._pin = np.full(g.N_CABLES, 1e12)
-        self._pin_to_inv_c = 1.0 / self._damping - self._pin
+        self._inv_damping = np.asfortranarray(np.diag(1.0 / self._damping))
 
         self._body_ids = self._create_bodies()
         self._rest = np.empty(g.N_CABLES)
@@ -349,16 +348,15 @@ class SuperBallRobot:
         stretch = length - self._rest
         taut = stretch > 0.0
         spring = self._stiffness * (stretch * taut)
-        n2 = np.concatenate((n, n))
+        n_taut = n * taut[:, None]  # slack cables: zero rows, so they take no part
+        n2 = np.concatenate((n_taut, n_taut))
         rxn = ((self._S_ends @ ha)[:, :, None] * n2[:, None, :]).reshape(2 * g.N_CABLES, 9)
         jac = self._jac  # J M^-1/2, (24, 36)
         jac.flat[self._jac_index] = (
             np.concatenate((n2, rxn @ _EPS), axis=1) * self._end_scale
         ).ravel()
-        system = jac @ jac.T
-        system *= dt
-        # slack cables: a huge diagonal pins their damping at 0 and keeps the system SPD
-        system.flat[:: g.N_CABLES + 1] += self._pin + taut * self._pin_to_inv_c
+        # lower triangle of dt J M^-1 J^T + diag(1/c)
+        system = _dsyrk(dt, jac.T, beta=1.0, c=self._inv_damping, trans=1, lower=1)
         _, damp, info = _dposv(system, rate * taut, lower=1, overwrite_a=1, overwrite_b=1)
         if info != 0:
             raise FloatingPointError(f"implicit cable damping: dposv failed (info={info})")
