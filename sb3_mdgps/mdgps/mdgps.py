@@ -1,0 +1,544 @@
+"""Mirror descent guided policy search with sequential local policies (paper, Algorithm 2).
+
+Each iteration: sample every condition's active segments (local controllers first, the global
+policy from ``on_policy_from`` on), fit time-varying linear dynamics with a GMM prior, expand
+the cost, linearise the global policy around the samples, adapt the step size, update every
+local controller by KL-constrained LQR against the linearised global policy (C-step), and fit
+the global policy to the new controllers by precision-weighted supervised learning (S-step).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, ClassVar, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import safe_mean
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import sb3_mdgps.mdgps.local_ops as local_ops
+from sb3_mdgps.local import LinearGaussianPolicy, QuadraticCost
+from sb3_mdgps.mdgps.linearize import linearize_policy
+from sb3_mdgps.mdgps.noise import smoothed_noise
+from sb3_mdgps.mdgps.policies import MDGPSPolicy
+from sb3_mdgps.mdgps.protocol import (
+    ProtocolError,
+    check_cost_output,
+    check_env_protocol,
+    state_from_info,
+)
+from sb3_mdgps.mdgps.sampling import Actor, SegmentRollout, restore_end_state, run_segment
+from sb3_mdgps.mdgps.supervised import train_global_policy
+
+SelfMDGPS = TypeVar("SelfMDGPS", bound="MDGPS")
+Key = tuple[int, int]  # (condition, segment)
+
+#: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
+NEW_MULT_BOUNDS = (0.1, 5.0)
+
+
+def _is_policy_spec(policy: Any, aliases: dict[str, type[BasePolicy]]) -> bool:
+    if isinstance(policy, str):
+        return policy in aliases
+    return isinstance(policy, type) and issubclass(policy, BasePolicy)
+
+
+class MDGPS(BaseAlgorithm):
+    """MDGPS with sequential local policies (Zhang et al., ICRA 2017, Algorithm 2).
+
+    ``MDGPS(env)``, ``MDGPS("MlpPolicy", env)`` and keyword forms are all accepted; the
+    environment must implement :mod:`sb3_mdgps.mdgps.protocol`.
+
+    :param policy: the global policy (``"MlpPolicy"``: 3 x 64 ReLU on the observation).
+    :param env: environment or its registered id.
+    :param n_iterations: iterations run by ``learn()`` without ``total_timesteps``.
+    :param n_samples: samples per condition and iteration.
+    :param segment_steps: T, steps per segment (paper: 50 of 0.1 s).
+    :param n_segments: L, sequential segments per condition (paper: 2).
+    :param segment_delay: iterations segment l-1 trains before segment l starts.
+    :param on_policy_from: first iteration that samples the global policy instead of the
+        local controllers (None: never).
+    :param init_var: variance of the initial controllers u ~ N(0, init_var I).
+    :param base_kl_step: KL bound per time step; epsilon = base_kl_step * step_mult * T.
+    :param min_step_mult: lower bound of the step multiplier (paper's SUPERball code: 0.1).
+    :param max_step_mult: upper bound of the step multiplier.
+    :param noise_smoothing: sigma (steps) of the Gaussian filter on the exploration noise.
+    :param policy_train_steps: S-step minibatch steps per iteration.
+    :param batch_size: S-step minibatch size.
+    :param learning_rate: S-step learning rate (Adam).
+    :param policy_prior_strength: prior strength of the policy linearisation.
+    :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior (None: defaults).
+    :param clip_actions: clip sampled actions to the action space.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
+    policy: MDGPSPolicy
+
+    def __init__(
+        self,
+        policy: str | type[MDGPSPolicy] | GymEnv = "MlpPolicy",
+        env: GymEnv | str | None = None,
+        n_iterations: int = 35,
+        n_samples: int = 15,
+        segment_steps: int = 50,
+        n_segments: int = 2,
+        segment_delay: int = 5,
+        on_policy_from: int | None = 1,
+        init_var: float = 1.0,
+        base_kl_step: float = 1.0,
+        min_step_mult: float = 0.1,
+        max_step_mult: float = 10.0,
+        noise_smoothing: float = 2.0,
+        policy_train_steps: int = 5000,
+        batch_size: int = 25,
+        learning_rate: float | Schedule = 1e-3,
+        policy_prior_strength: float = 1.0,
+        dynamics_prior_kwargs: dict[str, Any] | None = None,
+        clip_actions: bool = True,
+        policy_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if env is None and not _is_policy_spec(policy, self.policy_aliases):
+            policy, env = "MlpPolicy", policy  # MDGPS(env): the policy defaults to MlpPolicy
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            support_multi_env=False,
+            seed=seed,
+            supported_action_spaces=(gym.spaces.Box,),
+        )
+        for name, value, low in (
+            ("n_iterations", n_iterations, 1),
+            ("n_samples", n_samples, 1),
+            ("segment_steps", segment_steps, 1),
+            ("n_segments", n_segments, 1),
+            ("segment_delay", segment_delay, 0),
+            ("policy_train_steps", policy_train_steps, 0),
+            ("batch_size", batch_size, 1),
+        ):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
+        for name, value in (
+            ("init_var", init_var),
+            ("base_kl_step", base_kl_step),
+            ("min_step_mult", min_step_mult),
+            ("policy_prior_strength", policy_prior_strength),
+        ):
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        if not max_step_mult >= min_step_mult:
+            raise ValueError(
+                f"max_step_mult must be >= min_step_mult={min_step_mult}, got {max_step_mult!r}"
+            )
+        if not noise_smoothing >= 0:
+            raise ValueError(f"noise_smoothing must be >= 0, got {noise_smoothing!r}")
+        if on_policy_from is not None and (
+            isinstance(on_policy_from, bool)
+            or not isinstance(on_policy_from, int)
+            or on_policy_from < 0
+        ):
+            raise ValueError(f"on_policy_from must be None or an int >= 0, got {on_policy_from!r}")
+        self.n_iterations = int(n_iterations)
+        self.n_samples = int(n_samples)
+        self.segment_steps = int(segment_steps)
+        self.n_segments = int(n_segments)
+        self.segment_delay = int(segment_delay)
+        self.on_policy_from = on_policy_from
+        self.init_var = float(init_var)
+        self.base_kl_step = float(base_kl_step)
+        self.min_step_mult = float(min_step_mult)
+        self.max_step_mult = float(max_step_mult)
+        self.noise_smoothing = float(noise_smoothing)
+        self.policy_train_steps = int(policy_train_steps)
+        self.batch_size = int(batch_size)
+        self.policy_prior_strength = float(policy_prior_strength)
+        self.dynamics_prior_kwargs = dict(dynamics_prior_kwargs or {})
+        self.clip_actions = bool(clip_actions)
+        # Training state, created by _setup_model unless restored by load().
+        self._train_state: dict[str, Any] | None = None
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ set-up
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.policy = self.policy_class(
+            self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
+        ).to(self.device)
+        if self._train_state is not None:
+            return  # loaded: keep controllers, priors, step sizes and the RNG as saved
+        if self.env is None:
+            raise ValueError("MDGPS needs an environment to set up its local controllers")
+        env = self._sampling_env()
+        _, info = env.reset(seed=self.seed, options={"condition": 0})
+        dX = len(state_from_info(info, type(env.unwrapped).__name__))
+        dU = int(np.prod(self.action_space.shape))
+        C, L, T = env.unwrapped.n_conditions, self.n_segments, self.segment_steps
+        self._train_state = {
+            "iteration": 0,
+            "dX": dX,
+            "dU": dU,
+            "n_conditions": int(C),
+            "controllers": [
+                [LinearGaussianPolicy.constant(T, dX, dU, self.init_var) for _ in range(L)]
+                for _ in range(C)
+            ],
+            "dynamics_priors": [
+                [local_ops.make_dynamics_prior(self.dynamics_prior_kwargs) for _ in range(L)]
+                for _ in range(C)
+            ],
+            "step_mult": np.ones((C, L)),
+            "eta": np.ones((C, L)),
+            "prev": [[None] * L for _ in range(C)],
+            "rng": np.random.default_rng(self.seed),
+        }
+
+    def _sampling_env(self) -> gym.Env:
+        """The single gymnasium env inside the VecEnv, protocol-checked."""
+        venv = self.env
+        if venv is None:
+            raise ValueError("MDGPS has no environment: pass one or call set_env(env) first")
+        if not isinstance(venv, DummyVecEnv):
+            raise ProtocolError(
+                f"MDGPS samples conditions through the gymnasium env itself and needs a plain "
+                f"env or a DummyVecEnv of one env, got {type(venv).__name__}"
+            )
+        env = venv.envs[0]
+        check_env_protocol(env)
+        return env
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset)
+        env_ = self._sampling_env()
+        if self._train_state is not None and (
+            env_.unwrapped.n_conditions != self._train_state["n_conditions"]
+        ):
+            raise ValueError(
+                f"the new env has n_conditions={env_.unwrapped.n_conditions}, the model was "
+                f"trained with {self._train_state['n_conditions']}"
+            )
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], []
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def iteration(self) -> int:
+        """Number of completed MDGPS iterations."""
+        return self._state["iteration"]
+
+    @property
+    def controllers(self) -> list[list[LinearGaussianPolicy]]:
+        """Local controllers, indexed [condition][segment]."""
+        return self._state["controllers"]
+
+    @property
+    def step_mult(self) -> np.ndarray:
+        """Step multipliers (C, L)."""
+        return self._state["step_mult"]
+
+    @property
+    def _state(self) -> dict[str, Any]:
+        if self._train_state is None:
+            raise RuntimeError("MDGPS is not set up (constructed with _init_setup_model=False)")
+        return self._train_state
+
+    def n_active_segments(self, iteration: int) -> int:
+        """Segments sampled and trained at ``iteration``: l is active once l-1 has trained
+        for ``segment_delay`` iterations."""
+        if self.segment_delay == 0:
+            return self.n_segments
+        return min(self.n_segments, iteration // self.segment_delay + 1)
+
+    def steps_per_iteration(self, iteration: int) -> int:
+        """Environment steps sampled at ``iteration``."""
+        C = self._state["n_conditions"]
+        return C * self.n_samples * self.n_active_segments(iteration) * self.segment_steps
+
+    def uses_global_policy(self, iteration: int) -> bool:
+        """Whether ``iteration`` samples the global policy (else the local controllers)."""
+        return self.on_policy_from is not None and iteration >= self.on_policy_from
+
+    # ------------------------------------------------------------------ learning
+    def learn(
+        self: SelfMDGPS,
+        total_timesteps: int | None = None,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "MDGPS",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMDGPS:
+        """Run ``n_iterations`` iterations, or (``total_timesteps`` given) iterations until
+        that many environment steps were sampled in this call."""
+        if total_timesteps is not None and (
+            isinstance(total_timesteps, bool)
+            or not isinstance(total_timesteps, (int, np.integer))
+            or total_timesteps < 1
+        ):
+            raise ValueError(
+                f"total_timesteps must be None or an int >= 1, got {total_timesteps!r}"
+            )
+        self._sampling_env()
+        start_iter = self.iteration
+        stop_iter = None
+        if total_timesteps is None:
+            stop_iter = start_iter + self.n_iterations
+            total_timesteps = sum(self.steps_per_iteration(k) for k in range(start_iter, stop_iter))
+        total_timesteps, callback = self._setup_learn(
+            int(total_timesteps), callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        while (stop_iter is None and self.num_timesteps < total_timesteps) or (
+            stop_iter is not None and self.iteration < stop_iter
+        ):
+            if not self._iterate(callback):
+                break
+            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            if log_interval and self.iteration % log_interval == 0:
+                self._dump_logs()
+        callback.on_training_end()
+        return self
+
+    def _dump_logs(self) -> None:
+        elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
+        fps = int((self.num_timesteps - self._num_timesteps_at_start) / elapsed)
+        self.logger.record("time/iterations", self.iteration)
+        if len(self.ep_info_buffer) > 0:
+            self.logger.record(
+                "rollout/ep_rew_mean", safe_mean([e["r"] for e in self.ep_info_buffer])
+            )
+            self.logger.record(
+                "rollout/ep_len_mean", safe_mean([e["l"] for e in self.ep_info_buffer])
+            )
+        self.logger.record("time/fps", fps)
+        self.logger.record("time/time_elapsed", int(elapsed), exclude="tensorboard")
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(step=self.num_timesteps)
+
+    def _make_step_hook(self, callback: BaseCallback) -> Any:
+        def on_step(hook_locals: dict[str, Any]) -> bool:
+            self.num_timesteps += 1
+            callback.update_locals(hook_locals)
+            return callback.on_step()
+
+        return on_step
+
+    def _actor(self, c: int, seg: int, on_policy: bool, std: np.ndarray) -> Actor:
+        """The sampling policy: the global policy on the observation (on-policy) or the
+        local controller of (c, seg) on the full state, plus the given smoothed noise."""
+        if on_policy:
+            policy = self.policy
+            return lambda t, x, o, eps: policy.mean_actions_numpy(o[None])[0] + std * eps
+        ctrl = self._state["controllers"][c][seg]
+        return lambda t, x, o, eps: ctrl.act(t, x, noise=eps)
+
+    def _collect(self, callback: BaseCallback) -> list[list[list[SegmentRollout]]] | None:
+        """Samples [condition][segment][sample] of this iteration, None if stopped."""
+        state, env = self._state, self._sampling_env()
+        k = state["iteration"]
+        rng: np.random.Generator = state["rng"]
+        C, N, T, dU = state["n_conditions"], self.n_samples, self.segment_steps, state["dU"]
+        L = self.n_active_segments(k)
+        bounds = (self.action_space.low, self.action_space.high) if self.clip_actions else None
+        on_policy = self.uses_global_policy(k)
+        std = np.sqrt(self.policy.action_var.cpu().numpy().astype(np.float64))
+        hook = self._make_step_hook(callback)
+        out: list[list[list[SegmentRollout]]] = [[[] for _ in range(L)] for _ in range(C)]
+        for c in range(C):
+            for _ in range(N):
+                seed = int(rng.integers(2**31 - 1))
+                noise = smoothed_noise(rng, (L, T, dU), self.noise_smoothing)
+                obs, info = env.reset(seed=seed, options={"condition": c})
+                t0 = time.time_ns()
+                total_reward = 0.0
+                for seg in range(L):
+                    if seg > 0:
+                        obs, info = restore_end_state(env, out[c][seg - 1][-1].X[-1])
+                    actor = self._actor(c, seg, on_policy, std)
+                    roll = run_segment(
+                        env, obs, info, actor, noise[seg], bounds, hook, done_at_end=seg == L - 1
+                    )
+                    if roll is None:
+                        return None
+                    out[c][seg].append(roll)
+                    total_reward += float(roll.rewards.sum())
+                self.ep_info_buffer.extend(
+                    [{"r": total_reward, "l": L * T, "t": (time.time_ns() - t0) / 1e9}]
+                )
+        return out
+
+    def _iterate(self, callback: BaseCallback) -> bool:
+        """One MDGPS iteration; False if a callback stopped it during sampling."""
+        state = self._state
+        k = state["iteration"]
+        callback.on_rollout_start()
+        samples = self._collect(callback)
+        if samples is None:
+            return False
+        callback.on_rollout_end()
+        data = self._fit_models(samples)
+        if k == 0:
+            # Imitate the initial controllers first, so the linearisation is meaningful.
+            self._s_step(data, state["controllers"])
+        stats = self._c_steps(data)
+        loss = self._s_step(data, state["controllers"])
+        state["iteration"] = k + 1
+        self._n_updates = state["iteration"]
+        self._record_iteration(k, data, stats, loss)
+        return True
+
+    def _fit_models(self, samples: list[list[list[SegmentRollout]]]) -> dict[Key, dict[str, Any]]:
+        """Stack each condition-segment's samples, expand the cost to second order (averaged
+        over samples) and fit the dynamics under its GMM prior."""
+        state = self._state
+        raw = self._sampling_env().unwrapped
+        name = type(raw).__name__
+        T, dX, dU = self.segment_steps, state["dX"], state["dU"]
+        data: dict[Key, dict[str, Any]] = {}
+        for c, per_segment in enumerate(samples):
+            for seg, rolls in enumerate(per_segment):
+                X = np.stack([r.X for r in rolls])  # (N, T+1, dX)
+                U = np.stack([r.U for r in rolls])  # (N, T, dU)
+                derivs = [
+                    check_cost_output(raw.cost(x[:T], u), T, dX, dU, name)
+                    for x, u in zip(X, U, strict=True)
+                ]
+                stacked = [np.stack([d[j] for d in derivs]) for j in range(6)]
+                prior = state["dynamics_priors"][c][seg]
+                data[c, seg] = {
+                    "X": X,
+                    "U": U,
+                    "O": np.stack([r.O for r in rolls]),  # (N, T, *obs_shape)
+                    "cost": QuadraticCost.from_derivatives(X[:, :T], U, *stacked),
+                    "dynamics": local_ops.fit_dynamics_with_prior(X, U, prior),
+                    "sample_cost": stacked[0].sum(axis=1),  # (N,)
+                    "distance": [r.last_info.get("distance") for r in rolls],
+                }
+        return data
+
+    def _c_steps(self, data: dict[Key, dict[str, Any]]) -> dict[str, float]:
+        """Linearise the global policy, adapt the step size and run the KL-constrained LQR
+        update of every trained condition-segment (Algorithm 2, lines 12-14)."""
+        state = self._state
+        T, dU = self.segment_steps, state["dU"]
+        var = self.policy.action_var.cpu().numpy().astype(np.float64)
+        stats: dict[str, float] = {}
+        for (c, seg), d in data.items():
+            N = len(d["X"])
+            pol_u = self.policy.mean_actions_numpy(d["O"].reshape(N * T, *d["O"].shape[2:]))
+            pol_lin = linearize_policy(
+                d["X"][:, :T], pol_u.reshape(N, T, dU), var, self.policy_prior_strength
+            )
+            prev = state["prev"][c][seg]
+            if prev is not None:
+                self._adjust_step(c, seg, prev, pol_lin, d)
+            kl_bound = self.base_kl_step * state["step_mult"][c, seg] * T
+            ctrl, eta, kl = local_ops.c_step(
+                d["dynamics"], d["cost"], pol_lin, kl_bound, state["eta"][c, seg]
+            )
+            state["eta"][c, seg] = eta
+            state["controllers"][c][seg] = ctrl
+            state["prev"][c][seg] = {
+                "dynamics": d["dynamics"],
+                "cost": d["cost"],
+                "pol_lin": pol_lin,
+                "controller": ctrl,
+            }
+            tag = f"c{c}_s{seg}"
+            stats[f"train/kl_{tag}"] = kl
+            stats[f"train/eta_{tag}"] = eta
+            stats[f"train/step_mult_{tag}"] = float(state["step_mult"][c, seg])
+        return stats
+
+    def _record_iteration(
+        self, k: int, data: dict[Key, dict[str, Any]], stats: dict[str, float], loss: float
+    ) -> None:
+        """Per-iteration log: cost per condition, KL, eta, step multiplier, policy loss and
+        the distance reported by the env at the end of each sample (if it reports one)."""
+        C = self._state["n_conditions"]
+        L = 1 + max(seg for _, seg in data)
+        for c in range(C):
+            cond_cost = sum(data[c, seg]["sample_cost"] for seg in range(L))
+            self.logger.record(f"rollout/cost_c{c}", float(np.mean(cond_cost)))
+        final = [v for c in range(C) for v in data[c, L - 1]["distance"] if v is not None]
+        if final:
+            self.logger.record("rollout/distance_mean", float(np.mean(final)))
+            self.logger.record("rollout/distance_min", float(np.min(final)))
+        for key, value in stats.items():
+            self.logger.record(key, value)
+        kls = [v for key, v in stats.items() if key.startswith("train/kl_")]
+        self.logger.record("train/kl_mean", float(np.mean(kls)))
+        self.logger.record("train/eta_mean", float(np.mean(self._state["eta"][:, :L])))
+        self.logger.record("train/step_mult_mean", float(np.mean(self._state["step_mult"][:, :L])))
+        self.logger.record("train/policy_loss", loss)
+        self.logger.record("train/sampled_global_policy", int(self.uses_global_policy(k)))
+        self.logger.record("train/active_segments", L)
+
+    def _adjust_step(
+        self,
+        c: int,
+        seg: int,
+        prev: dict[str, Any],
+        cur_lin: LinearGaussianPolicy,
+        cur: dict[str, Any],
+    ) -> None:
+        """Classic step rule: compare the improvement the last C-step predicted with the one
+        measured under the new dynamics (Laplace estimates of the expected cost)."""
+        state = self._state
+        prev_laplace = local_ops.expected_cost(prev["pol_lin"], prev["dynamics"], prev["cost"])
+        prev_predicted = local_ops.expected_cost(prev["controller"], prev["dynamics"], prev["cost"])
+        cur_laplace = local_ops.expected_cost(cur_lin, cur["dynamics"], cur["cost"])
+        predicted = prev_laplace - prev_predicted
+        actual = prev_laplace - cur_laplace
+        new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
+        new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
+        state["step_mult"][c, seg] = float(
+            np.clip(state["step_mult"][c, seg] * new_mult, self.min_step_mult, self.max_step_mult)
+        )
+
+    def _s_step(
+        self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
+    ) -> float:
+        """Fit the global policy to the controllers' mean actions at all samples' states."""
+        T = self.segment_steps
+        obs, mu, prec = [], [], []
+        for (c, seg), d in sorted(data.items()):
+            ctrl = controllers[c][seg]
+            X = d["X"][:, :T]
+            N = len(X)
+            mu.append((np.einsum("tux,ntx->ntu", ctrl.K, X) + ctrl.k).reshape(N * T, -1))
+            prec.append(
+                np.broadcast_to(ctrl.precision, (N, *ctrl.precision.shape)).reshape(
+                    N * T, *ctrl.precision.shape[1:]
+                )
+            )
+            obs.append(d["O"].reshape(N * T, *d["O"].shape[2:]))
+        obs_a, mu_a, prec_a = np.concatenate(obs), np.concatenate(mu), np.concatenate(prec)
+        return train_global_policy(
+            self.policy,
+            obs_a,
+            mu_a,
+            prec_a,
+            np.ones(len(obs_a)),
+            self.policy_train_steps,
+            self.batch_size,
+            self._state["rng"],
+        )
