@@ -10,7 +10,10 @@ The controller is open loop except for one look at the 96-D state at the first s
 the start face (so it asks for ``observation_mode="state"``). Its clock lives in SB3's
 recurrent ``state``: ``(start_face (n_envs,), step (n_envs,))``.
 
-The default timing was tuned by hand in the simulator (see :data:`DEFAULT_TIMING`).
+Our clamp of the cable range (the paper's agent clamp, rest lengths 0.59-0.88 m) is too short
+for the face's cable alone to tip the robot, so each flop also contracts one helper cable
+(:data:`HELPER_MOTORS`). The timing was tuned by hand in the simulator
+(see :data:`DEFAULT_TIMING`).
 """
 
 from __future__ import annotations
@@ -74,7 +77,11 @@ class GaitTiming:
 #: (searched in the simulator: benchmarks/tune_hand_engineered.py).
 HELPER_MOTORS: np.ndarray = np.array([6, 10, 2, 0, 5, 9], dtype=np.int64)
 
-#: Hand-tuned timing for the normal robot (see the module docstring of the tuning benchmark).
+#: Hand-tuned timing (benchmarks/tune_hand_engineered.py, results in benchmarks/results/):
+#: the robot tips over as the cables relax, so a flop needs the full contraction first; the
+#: normal robot's motors need ~1.5 s for it, the heavy robot's (half speed) more: contracting
+#: for 1.5 s never flops the heavy robot, 2.0 s and more flop both. 2.5 s keeps a 1 s margin;
+#: relaxing 0.5 s lets the robot land. One flop per 3 s: 7.0 m in 60 s from every ring face.
 DEFAULT_TIMING = GaitTiming(contract_s=2.5, relax_s=0.5)
 
 
