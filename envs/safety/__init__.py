@@ -1,0 +1,31 @@
+"""Kinematic safety constraint of SUPERball (paper, Section IV.A).
+
+A database of motor settings whose gravity-free equilibrium cable tensions all stay below a
+limit, and a projector that replaces a commanded action by its nearest (L1) safe setting.
+"""
+
+from envs.safety.builder import build_safe_set
+from envs.safety.defaults import (
+    DEFAULT_SIZE,
+    default_cache_dir,
+    load_default_projector,
+    load_default_safe_set,
+)
+from envs.safety.projector import SafeActionProjector
+from envs.safety.safe_set import SafeSet, SafeSetError, load_safe_set, save_safe_set
+from envs.safety.tension_model import Equilibrium, TensionModel
+
+__all__ = [
+    "DEFAULT_SIZE",
+    "Equilibrium",
+    "SafeActionProjector",
+    "SafeSet",
+    "SafeSetError",
+    "TensionModel",
+    "build_safe_set",
+    "default_cache_dir",
+    "load_default_projector",
+    "load_default_safe_set",
+    "load_safe_set",
+    "save_safe_set",
+]
