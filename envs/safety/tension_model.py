@@ -51,6 +51,8 @@ _MAX_DAMPING_RAISES = 20
 _ARMIJO = 1e-4
 #: Residual (N) of the mid-range equilibrium the warm start expands about.
 _PREDICTOR_TOL = 1e-9
+#: Rest-length step (m) of the finite differences for the predictor's second derivatives.
+_FD_STEP = 1e-3
 _MAX_BACKTRACKS = 30
 
 
@@ -246,34 +248,51 @@ class TensionModel:
         flat[:, self._rad_idx] -= np.repeat(radial, 3, axis=1)
         return hess
 
-    def _build_predictor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Equilibrium at the middle of the actuated range and its first-order sensitivity
-        dq/dL0 (implicit function theorem), a warm start for every setting."""
-        mid = np.full((1, N_ACTUATED), 0.5 * (self.params.min_rest_length
-                                              + self.params.max_rest_length))
-        rest = self.rest_lengths(mid)
+    def _sensitivity(self, q: np.ndarray, rest: np.ndarray) -> np.ndarray:
+        """dq/dL0 (B, 36, 12) of equilibria q (implicit function theorem), component-major."""
+        grad, radial, length, tension, n = self._gradient(q, rest)
+        hess = self._hessian(q, length, tension, n, radial)
+        hess.reshape(q.shape[0], -1)[:, self._diag_idx] += self._damping
+        # d(grad)/d(L0_c) = -k_c n_c (x) m_c for a taut actuated cable c.
+        taut = (tension[:, :N_ACTUATED] > 0) * self._stiffness[:N_ACTUATED]
+        dg = -(n[:, :N_ACTUATED, :, None] * self._m[None, :N_ACTUATED, None, :]).reshape(
+            q.shape[0], N_ACTUATED, _N_Q) * taut[..., None]
+        return -np.linalg.solve(hess, dg.transpose(0, 2, 1))
+
+    def _build_predictor(self) -> tuple[np.ndarray, ...]:
+        """Equilibrium at the middle of the actuated range with its first and second
+        derivatives with respect to the actuated rest lengths: a second-order Taylor warm start
+        that leaves about two Newton steps for any setting."""
+        mid = np.full(N_ACTUATED, 0.5 * (self.params.min_rest_length
+                                         + self.params.max_rest_length))
+        rest = self.rest_lengths(mid[None])
         nominal = nominal_nodes(self.params.rod_length)
         axis = nominal[0::2] - nominal[1::2]
         q0 = np.empty((1, _N_GROUPS, 3))
         q0[0, 0::2] = 0.5 * (nominal[0::2] + nominal[1::2])
         q0[0, 1::2] = axis / np.linalg.norm(axis, axis=1, keepdims=True)
-        self._predictor = None
         q, res = self._newton(q0, rest, max_iter=200, tol=_PREDICTOR_TOL)
         if not res[0] <= _PREDICTOR_TOL:
             raise RuntimeError(f"no equilibrium at the mid-range setting (residual {res[0]:.3g})")
-        grad, radial, length, tension, n = self._gradient(q, rest)
-        hess = self._hessian(q, length, tension, n, radial)[0]
-        hess[self._diag, self._diag] += self._damping
-        # d(grad)/d(L0_c) = -k_c n_c (x) m_c for a taut actuated cable c.
-        taut = (tension[0, :N_ACTUATED] > 0) * self._stiffness[:N_ACTUATED]
-        dg = -(n[0, :N_ACTUATED, :, None] * self._m[:N_ACTUATED, None, :]).reshape(
-            N_ACTUATED, _N_Q) * taut[:, None]
-        sens = -np.linalg.solve(hess, dg.T)  # (36, 12), component-major
-        return q[0], mid[0], sens
+        sens = self._sensitivity(q, rest)[0]  # (36, 12)
+        # Second derivatives by central differences of the sensitivity (24 nearby equilibria).
+        steps = np.concatenate([np.eye(N_ACTUATED), -np.eye(N_ACTUATED)]) * _FD_STEP
+        rest_fd = self.rest_lengths(mid + steps)
+        q_fd = q + (steps @ sens.T).reshape(-1, 3, _N_GROUPS).transpose(0, 2, 1)
+        q_fd[:, 1::2] /= np.linalg.norm(q_fd[:, 1::2], axis=2, keepdims=True)
+        q_fd, res = self._newton(q_fd, rest_fd, max_iter=50, tol=_PREDICTOR_TOL)
+        if not np.all(res <= _PREDICTOR_TOL):
+            raise RuntimeError("no equilibrium next to the mid-range setting")
+        s_fd = self._sensitivity(q_fd, rest_fd)
+        curv = (s_fd[:N_ACTUATED] - s_fd[N_ACTUATED:]).transpose(1, 0, 2) / (2 * _FD_STEP)
+        curv = 0.5 * (curv + curv.transpose(0, 2, 1))  # (36, 12, 12), symmetric in (i, j)
+        return q[0], mid, sens, curv.reshape(_N_Q, -1)
 
     def _initial_guess(self, rest: np.ndarray) -> np.ndarray:
-        q_mid, l_mid, sens = self._predictor
-        dq = (rest[:, :N_ACTUATED] - l_mid) @ sens.T  # (B, 36) component-major
+        q_mid, l_mid, sens, curv = self._predictor
+        dl = rest[:, :N_ACTUATED] - l_mid
+        quad = (dl[:, :, None] * dl[:, None, :]).reshape(dl.shape[0], -1)
+        dq = dl @ sens.T + 0.5 * (quad @ curv.T)  # (B, 36) component-major
         q = q_mid + dq.reshape(-1, 3, _N_GROUPS).transpose(0, 2, 1)
         q[:, 1::2] /= np.linalg.norm(q[:, 1::2], axis=2, keepdims=True)
         return q
