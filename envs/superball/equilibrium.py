@@ -71,14 +71,6 @@ def rolling_direction(nodes: np.ndarray, face: int) -> np.ndarray:
     return heading if heading @ (ahead - here) > 0 else -heading
 
 
-def _kinetic_energy(robot) -> float:
-    lin, ang = robot.rod_velocities()
-    m = robot.params.rod_mass
-    # a thin rod: I = m L^2 / 12 about a transverse axis (spin about its axis is negligible)
-    inertia = m * robot.params.rod_length**2 / 12.0
-    return float(0.5 * m * (lin**2).sum() + 0.5 * inertia * (ang**2).sum())
-
-
 @functools.lru_cache(maxsize=256)
 def settled_configuration(
     params: SuperBallParams,
@@ -116,7 +108,7 @@ def settled_configuration(
         world.step_for(SETTLE_UNDAMPED_S)
         nodes = robot.node_positions()
         tensions = robot.cable_tensions()
-        energy = _kinetic_energy(robot)
+        energy = robot.kinetic_energy()
 
     lowest = set(np.argsort(nodes[:, 2])[:3].tolist())
     if lowest != set(face_nodes):

@@ -60,6 +60,31 @@ def cable_tension(
     return np.maximum(spring + damp, 0.0)
 
 
+def _check_params(p: SuperBallParams) -> None:
+    """Reject physically meaningless parameters, naming the field and its value."""
+    positive = ("rod_length", "rod_radius", "rod_density", "passive_stiffness",
+                "actuated_stiffness", "passive_rest_length", "spool_rest_length",
+                "spool_length_per_rad", "cable_speed", "tension_cap")
+    non_negative = ("rod_friction", "ground_friction", "rolling_friction", "restitution",
+                    "cable_damping")
+    for name in positive + non_negative:
+        value = getattr(p, name)
+        if not np.isfinite(value) or value < 0 or (name in positive and value == 0):
+            kind = "> 0" if name in positive else ">= 0"
+            raise ValueError(f"params.{name} must be finite and {kind}, got {value!r}")
+    if not (p.spool_min_angle <= p.motor_min_angle < p.motor_max_angle <= p.spool_max_angle):
+        raise ValueError(
+            "params need spool_min_angle <= motor_min_angle < motor_max_angle <= "
+            f"spool_max_angle, got {p.spool_min_angle}, {p.motor_min_angle}, "
+            f"{p.motor_max_angle}, {p.spool_max_angle}"
+        )
+    if not p.spool_min_angle <= p.initial_motor_angle <= p.spool_max_angle:
+        raise ValueError(f"params.initial_motor_angle {p.initial_motor_angle} is outside the "
+                         f"spool range [{p.spool_min_angle}, {p.spool_max_angle}]")
+    if p.angle_to_rest_length(p.spool_max_angle) <= 0:
+        raise ValueError("params give a non-positive rest length at spool_max_angle")
+
+
 def _quaternion_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) rotating unit vector ``u`` onto unit vector ``v``."""
     w = 1.0 + float(u @ v)
@@ -84,6 +109,7 @@ class SuperBallRobot:
     def __init__(self, world: World, params: SuperBallParams = NORMAL) -> None:
         if not isinstance(params, SuperBallParams):
             raise TypeError(f"params must be a SuperBallParams, got {type(params).__name__}")
+        _check_params(params)
         self.world = world
         self.params = params
         self._client = world.client
@@ -114,7 +140,7 @@ class SuperBallRobot:
         self._inertia_t = params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
         self._inertia_a = 0.5 * params.rod_mass * params.rod_radius**2
 
-        # Implicit damping (see pre_step).  Cable ends e = 0..47 (first ends, then second
+        # Implicit damping (see _step_tension).  Cable ends e = 0..47 (first ends, then second
         # ends): lever rows rho_e = s_e h a_rod(e) = _S_ends @ (h a), and the scatter of the
         # scaled Jacobian rows [sign n / sqrt(m), sign (rho x n) / sqrt(I)] into J M^-1/2.
         ends = np.concatenate([g.CABLES[:, 0], g.CABLES[:, 1]])
@@ -130,7 +156,8 @@ class SuperBallRobot:
             (rows[:, None] * 6 * g.N_RODS + cols[:, None] + np.arange(6)[None, :]).ravel()
         )
         self._jac = np.zeros((g.N_CABLES, 6 * g.N_RODS))
-        self._inv_damping = np.asfortranarray(np.diag(1.0 / self._damping))
+        self._undamped = params.cable_damping == 0.0
+        self._inv_damping = np.asfortranarray(np.diag(1.0 / np.maximum(self._damping, 1e-300)))
 
         self._body_ids = self._create_bodies()
         self._rest = np.empty(g.N_CABLES)
@@ -144,6 +171,8 @@ class SuperBallRobot:
 
     # ------------------------------------------------------------------ construction
     def _create_bodies(self) -> list[int]:
+        """Six capsules (axis = local z, end-cap centres at the nodes) with NTRT's friction,
+        restitution and solid-cylinder inertia, parked above the origin until placed."""
         p, c = self.params, self._client
         shape = pb.createCollisionShape(
             pb.GEOM_CAPSULE, radius=p.rod_radius, height=p.rod_length, physicsClientId=c
@@ -155,7 +184,7 @@ class SuperBallRobot:
                 rgbaColor=[0.8, 0.5, 0.2, 1.0], physicsClientId=c,
             )
         nodes = g.nominal_nodes(p.rod_length)
-        nodes[:, 2] += p.rod_length  # out of the way until placed
+        nodes[:, 2] += p.rod_length * (1 + 2 * len(self.world.robots))  # clear of others
         ids = []
         for pos, quat in zip(*self._poses_from_nodes(nodes), strict=True):
             body = pb.createMultiBody(
@@ -325,6 +354,19 @@ class SuperBallRobot:
         nodes = self._N @ self._stacked(self._read())
         return build_state(nodes[:, :3], nodes[:, 3:], self.motor_angles, self._motor_vel)
 
+    def kinetic_energy(self) -> float:
+        """Kinetic energy (J) of the six rods: translation plus rotation with the solid
+        cylinder's transverse and axial inertia."""
+        raw = self._read()
+        ha = self._stacked(raw)[g.N_RODS :, :3]
+        w = raw[:, 10:13]
+        spin = (w * ha).sum(axis=1) / self._h
+        transverse = (w * w).sum(axis=1) - spin * spin
+        return 0.5 * float(
+            self.params.rod_mass * (raw[:, 3:6] ** 2).sum()
+            + self._inertia_t * transverse.sum() + self._inertia_a * (spin * spin).sum()
+        )
+
     def com(self) -> np.ndarray:
         """Centre of mass (3,) m: the mean of the rod centres (all rods weigh the same)."""
         return self._read()[:, 0:3].mean(axis=0)
@@ -348,6 +390,8 @@ class SuperBallRobot:
         stretch = length - self._rest
         taut = stretch > 0.0
         spring = self._stiffness * (stretch * taut)
+        if self._undamped:
+            return spring
         n_taut = n * taut[:, None]  # slack cables: zero rows, so they take no part
         n2 = np.concatenate((n_taut, n_taut))
         rxn = ((self._S_ends @ ha)[:, :, None] * n2[:, None, :]).reshape(2 * g.N_CABLES, 9)

@@ -23,9 +23,16 @@ def _inertia_t(params=NORMAL) -> float:
 
 
 def _kinetic_energy(robot: SuperBallRobot) -> float:
+    """Translational + rotational energy (J) of the six rods (solid cylinders)."""
+    p = robot.params
     lin, ang = robot.rod_velocities()
-    return float(0.5 * robot.params.rod_mass * (lin**2).sum()
-                 + 0.5 * _inertia_t(robot.params) * (ang**2).sum())
+    nodes = robot.node_positions()
+    axes = nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    spin = (ang * axes).sum(axis=1)
+    transverse = (ang**2).sum(axis=1) - spin**2
+    return float(0.5 * p.rod_mass * (lin**2).sum() + 0.5 * _inertia_t(p) * transverse.sum()
+                 + 0.25 * p.rod_mass * p.rod_radius**2 * (spin**2).sum())
 
 
 def _ground_face(robot: SuperBallRobot) -> int | None:
@@ -460,6 +467,10 @@ def test_state_and_reads_are_consistent():
     rods = np.linalg.norm(nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]], axis=1)
     np.testing.assert_allclose(rods, NORMAL.rod_length)
     np.testing.assert_allclose(robot.motor_angles, NORMAL.initial_motor_angle)
+    robot.set_motor_targets(np.full(12, PULL))
+    world.step_for(0.5)
+    assert robot.kinetic_energy() > 1e-3
+    assert robot.kinetic_energy() == pytest.approx(_kinetic_energy(robot), rel=1e-9)
     world.close()
 
 
@@ -498,4 +509,27 @@ def test_bad_input_is_rejected_with_the_value():
         robot.reset_motors(np.full(12, 50.0))
     robot.set_motor_targets(np.full(12, 100.0))  # clipped, not rejected
     np.testing.assert_allclose(robot.motor_targets, NORMAL.motor_max_angle)
+    with pytest.raises(ValueError, match="rod_mass|rod_density.*-1"):
+        SuperBallRobot(world, NORMAL.replace(rod_density=-1.0))
+    with pytest.raises(ValueError, match="motor_min_angle"):
+        SuperBallRobot(world, NORMAL.replace(motor_min_angle=50.0))
+    world.close()
+
+
+def test_damped_cables_only_dissipate():
+    """Released stretched in free fall, the robot's energy (kinetic + spring) only falls:
+    the damping is passive and the integration adds no energy at the default step."""
+    world = World(gravity_scale=0.0)
+    robot = SuperBallRobot(world)
+    robot.set_node_configuration(g.nominal_nodes(NORMAL.rod_length) + [0, 0, 5.0])
+    energies = []
+    for _ in range(250):
+        stretch = np.maximum(robot.cable_lengths() - robot.rest_lengths, 0.0)
+        energies.append(_kinetic_energy(robot) + 0.5 * float(robot._stiffness @ stretch**2))
+        world.step_for(0.02)
+    energies = np.array(energies)
+    assert energies[-1] < 0.6 * energies[0]
+    assert np.diff(energies).max() < 1e-3 * energies[0]
+    # what still moves after 5 s is a slow mode the cables barely stretch (so barely damp)
+    assert _kinetic_energy(robot) < 1e-3 * energies[0]
     world.close()

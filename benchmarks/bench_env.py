@@ -1,0 +1,182 @@
+"""Speed of one SUPERball env against the bound PyBullet itself sets.
+
+Three loops over the same fixed open-loop command sequence (seeded random actions, 10 Hz):
+
+* ``env``: ``gymnasium.make("SuperBall-v0")``, one ``env.step`` a control step.
+* ``physics``: the World + robot layer alone (``set_motor_targets``, 0.1 s of physics,
+  ``robot.state()``).
+* ``pybullet_bound``: per physics step only the PyBullet calls a step needs (12 state reads,
+  12 force/torque calls with the forces the physics run computed, ``stepSimulation``),
+  replayed from the same start: no Python work around them.
+
+Runs are interleaved and repeated; the figures are medians, per wall-clock second and per
+CPU second of this process (the fairer figure on a shared machine).  By default the process is
+pinned to one CPU core and BLAS to one thread.  Writes benchmarks/results/bench_env.json.
+
+    python benchmarks/bench_env.py [--runs 5] [--steps 200] [--physics-dt 0.01]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pybullet as pb  # noqa: E402
+
+from envs.superball.actions import action_to_motor_angles  # noqa: E402
+from envs.superball.params import NORMAL  # noqa: E402
+from envs.superball.robot import SuperBallRobot  # noqa: E402
+from envs.superball.world import DEFAULT_PHYSICS_DT, World  # noqa: E402
+
+CONTROL_DT = 0.1  # s, the paper's 10 Hz control
+RESULTS = Path(__file__).parent / "results" / "bench_env.json"
+
+
+class _RecordingRobot(SuperBallRobot):
+    """Records the wrenches of every physics step, for the bound's replay."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.recorded: list[list[list[float]]] = []
+        super().__init__(*args, **kwargs)
+
+    def _wrenches(self, dt: float) -> list[list[float]]:
+        out = super()._wrenches(dt)
+        self.recorded.append(out)
+        return out
+
+
+def _actions(steps: int, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, 12))
+
+
+class _Clock:
+    """Wall-clock and CPU time of a block."""
+
+    def __enter__(self) -> _Clock:
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self._wall
+        self.cpu = time.process_time() - self._cpu
+
+
+def bench_env(actions: np.ndarray, physics_dt: float) -> _Clock | None:
+    """Times of SuperBall-v0 over ``actions``, or None if the env is not available."""
+    try:
+        import gymnasium
+
+        import envs  # noqa: F401  (registers SuperBall-v0)
+
+        env = gymnasium.make("SuperBall-v0", physics_dt=physics_dt)
+    except Exception as exc:  # the env is optional for this benchmark
+        print(f"SuperBall-v0 not available ({type(exc).__name__}: {exc}); env loop skipped")
+        return None
+    env.reset(seed=0, options={"face": 0})
+    acts = actions.astype(np.float32)
+    with _Clock() as clock:
+        for a in acts:
+            env.step(a)
+    env.close()
+    return clock
+
+
+def bench_physics_and_bound(actions: np.ndarray, physics_dt: float) -> tuple[_Clock, _Clock]:
+    """Times of the World + robot layer over ``actions``, and of the PyBullet bound."""
+    world = World(physics_dt=physics_dt)
+    robot = _RecordingRobot(world, NORMAL)
+    robot.place_on_face(0)
+    start = world.save_state()
+    targets = action_to_motor_angles(actions, NORMAL)
+    with _Clock() as physics:
+        for theta in targets:
+            robot.set_motor_targets(theta)
+            world.step_for(CONTROL_DT)
+            robot.state()
+
+    world.restore_state(start)
+    wrenches = robot.recorded
+    c, ids, n = world.client, robot.body_ids, len(robot.body_ids)
+    pose, vel = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+    force, moment, frame = pb.applyExternalForce, pb.applyExternalTorque, pb.WORLD_FRAME
+    step = pb.stepSimulation
+    with _Clock() as bound:
+        for w in wrenches:
+            for body in ids:
+                pose(body, physicsClientId=c)
+                vel(body, physicsClientId=c)
+            for i, body in enumerate(ids):
+                force(body, -1, w[i], w[2 * n + i], frame, physicsClientId=c)
+                moment(body, -1, w[n + i], frame, physicsClientId=c)
+            step(physicsClientId=c)
+    world.close()
+    return physics, bound
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=200, help="control steps per run")
+    parser.add_argument("--physics-dt", type=float, default=DEFAULT_PHYSICS_DT)
+    parser.add_argument("--no-pin", action="store_true", help="do not pin to one CPU core")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    if not args.no_pin and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+    actions = _actions(args.steps)
+    wall: dict[str, list[float]] = {"env": [], "physics": [], "pybullet_bound": []}
+    cpu: dict[str, list[float]] = {"env": [], "physics": [], "pybullet_bound": []}
+    for _ in range(args.runs):  # interleaved, so a busy machine slows all loops alike
+        clocks = {"env": bench_env(actions, args.physics_dt)}
+        clocks["physics"], clocks["pybullet_bound"] = bench_physics_and_bound(
+            actions, args.physics_dt
+        )
+        for name, clock in clocks.items():
+            if clock is not None:
+                wall[name].append(len(actions) / clock.wall)
+                cpu[name].append(len(actions) / clock.cpu)
+
+    result: dict[str, object] = {
+        "physics_dt_s": args.physics_dt,
+        "control_dt_s": CONTROL_DT,
+        "control_steps_per_run": args.steps,
+        "runs": args.runs,
+        "pinned_to_one_core": not args.no_pin,
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "cpu_count": os.cpu_count(),
+        "load_average_1min": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+    }
+    lines = [f"physics step {args.physics_dt * 1e3:g} ms, control 10 Hz, {args.runs} runs x "
+             f"{args.steps} control steps, medians; load average {result['load_average_1min']}",
+             f"{'loop':16s} {'clock':5s} {'steps/s':>9s} {'x real time':>12s} {'time/bound':>11s}"]
+    for clock_name, runs in (("wall", wall), ("cpu", cpu)):
+        med = {k: statistics.median(v) for k, v in runs.items() if v}
+        result[clock_name] = {
+            "control_steps_per_s": {k: round(v, 1) for k, v in med.items()},
+            "real_time_factor": {k: round(v * CONTROL_DT, 1) for k, v in med.items()},
+            # how many times longer than the bound a control step takes
+            "time_over_bound": {k: round(med["pybullet_bound"] / v, 2) for k, v in med.items()},
+            "all_runs_control_steps_per_s": {k: [round(x, 1) for x in v] for k, v in runs.items()},
+        }
+        for k, v in med.items():
+            lines.append(f"{k:16s} {clock_name:5s} {v:9.1f} {v * CONTROL_DT:12.1f} "
+                         f"{med['pybullet_bound'] / v:11.2f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print("\n".join(lines))
+    print(f"written to {args.out}")
+
+
+if __name__ == "__main__":
+    main()
