@@ -90,3 +90,4 @@ def load_sb3_agent(path: str | Path) -> SB3Agent:
     meta = json.loads(meta_path.read_text())
     model = _algo_class(meta["algo"]).load(path.with_suffix(".zip"), device="cpu")
     return SB3Agent(model, meta.get("env_kwargs", {}))
+

@@ -81,3 +81,22 @@ def test_harness_is_deterministic_on_superball():
     c = evaluate(noisy, "noise_20", n_trials=1, seconds=2.0, seed=5)
     d = evaluate(noisy, "noise_20", n_trials=1, seconds=2.0, seed=5)
     np.testing.assert_array_equal(c.trials[0].com_path, d.trials[0].com_path)
+
+
+def test_command_regenerates_the_table(tmp_path):
+    from sb3_mdgps.evaluation.__main__ import main
+    from sb3_mdgps.evaluation.table import Table
+
+    out = tmp_path / "table1"
+    argv = ["--models", str(tmp_path / "no_models"), "--out", str(out), "--trials", "2",
+            "--seconds", "1", "--scenarios", "normal", "end_cap_failure", "--workers", "1",
+            "--no-progress", "--paper"]
+    assert main(argv) == 0
+    table = Table.load(out)
+    assert table.agents == ["hand_engineered", "do_nothing"]
+    assert table.scenarios == ["normal", "end_cap_failure"]
+    assert table.config["command"].startswith("python -m sb3_mdgps.evaluation --models")
+    assert (out / "table1_bars.png").is_file() and (out / "com_paths_normal.png").is_file()
+    assert "(paper 10.27 ± 0.07)" in (out / "table1.md").read_text()
+    with pytest.raises(SystemExit, match="unknown agents"):
+        main([*argv, "--agents", "mdgps_full_6"])
