@@ -275,8 +275,14 @@ class SuperBallRobot:
         return self._rest.copy()
 
     @property
+    def applied_tensions(self) -> np.ndarray:
+        """Tensions (24,) N the last physics step applied (damping at the step's end, see
+        :meth:`_step_tension`); zeros before the first step after a reset."""
+        return self._last_tension.copy()
+
+    @property
     def max_tension_since_reset(self) -> float:
-        """Largest cable tension (N) seen at any physics step since the last motor reset."""
+        """Largest applied cable tension (N) over the physics steps since the last reset."""
         return self._max_tension
 
     def _update_motors(self, dt: float) -> None:
@@ -345,7 +351,8 @@ class SuperBallRobot:
         return self._cables(self._stacked(self._read()))[1]
 
     def cable_tensions(self) -> np.ndarray:
-        """Cable tensions (24,) N at the current state, actuated first; >= 0, 0 when slack."""
+        """Cable tensions (24,) N at the current state by the cable law (:func:`cable_tension`,
+        damping at the current rates), actuated first; >= 0, 0 when slack."""
         _, length, rate = self._cables(self._stacked(self._read()))
         return cable_tension(length, rate, self._rest, self._stiffness, self._damping)
 

@@ -18,6 +18,10 @@ FULL_RANGE = NORMAL.replace(motor_min_angle=0.0, initial_motor_angle=0.0)
 PULL = 40.0  # rad, the agent clamp's most contracted setting
 
 
+def _stiffness(params=NORMAL) -> np.ndarray:
+    return np.repeat([params.actuated_stiffness, params.passive_stiffness], 12)
+
+
 def _inertia_t(params=NORMAL) -> float:
     return params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
 
@@ -108,7 +112,7 @@ def test_default_step_is_within_spring_stability_limit():
         robot.place_on_face(0, motor_angles=np.full(12, theta))
         jac = _rod_jacobian_fd(robot)
         taut = robot.cable_lengths() > robot.rest_lengths
-        stiff = jac.T @ np.diag(robot._stiffness * taut) @ jac
+        stiff = jac.T @ np.diag(_stiffness() * taut) @ jac
         m = np.tile([NORMAL.rod_mass] * 3 + [_inertia_t()] * 3, 6)
         omega = np.sqrt(np.linalg.eigvalsh(stiff / np.sqrt(np.outer(m, m))).max())
         assert 80.0 < omega < 200.0
@@ -124,7 +128,7 @@ def test_cables_never_push_and_are_zero_when_slack():
     robot.set_node_configuration(g.nominal_nodes(NORMAL.rod_length) + [0, 0, 3.0])
     np.testing.assert_array_equal(robot.cable_tensions(), 0.0)
     world.step_for(0.5)
-    np.testing.assert_array_equal(robot._last_tension, 0.0)
+    np.testing.assert_array_equal(robot.applied_tensions, 0.0)
     lin, ang = robot.rod_velocities()
     np.testing.assert_array_equal(lin, 0.0)  # slack cables exert nothing
     np.testing.assert_array_equal(ang, 0.0)
@@ -138,8 +142,8 @@ def test_cables_never_push_and_are_zero_when_slack():
         for _ in range(10):
             slack = robot2.cable_lengths() <= robot2.rest_lengths
             world2.step()
-            assert (robot2._last_tension >= 0).all()
-            assert (robot2._last_tension[slack] == 0).all()
+            assert (robot2.applied_tensions >= 0).all()
+            assert (robot2.applied_tensions[slack] == 0).all()
         assert (robot2.cable_tensions() >= 0).all()
     world.close()
     world2.close()
@@ -525,7 +529,7 @@ def test_damped_cables_only_dissipate():
     energies = []
     for _ in range(250):
         stretch = np.maximum(robot.cable_lengths() - robot.rest_lengths, 0.0)
-        energies.append(_kinetic_energy(robot) + 0.5 * float(robot._stiffness @ stretch**2))
+        energies.append(_kinetic_energy(robot) + 0.5 * float(_stiffness() @ stretch**2))
         world.step_for(0.02)
     energies = np.array(energies)
     assert energies[-1] < 0.6 * energies[0]
