@@ -9,11 +9,15 @@ equilibrium is the minimum of the cables' elastic energy
 cables being tension-only linear springs, over all shapes of six *exactly rigid* rods.  Rod
 ``r`` is parametrised by its centre ``c_r`` and unit axis ``u_r``; its ends are
 ``c_r +- h u_r`` with ``h`` half the rod length.  The minimiser is a batched Riemannian Newton
-method on (R^3 x S^2)^6: each step solves the KKT system of the quadratic model with the
-linearised unit-axis constraints (``u_r . du_r = 0``), then retracts by renormalising ``u_r``.
-Levenberg damping handles the six rigid-body null modes and non-convex starts; an Armijo
-backtracking line search guarantees descent.  Everything is vectorised over settings; the
-Hessian is assembled with one matrix product against a fixed incidence tensor.
+method on (R^3 x S^2)^6: each step minimises the quadratic model (Lagrangian Hessian, with the
+sphere's curvature term) with a stiff penalty holding the step tangent (``u_r . du_r = 0``),
+then retracts by renormalising ``u_r``.  Levenberg damping handles the six rigid-body null
+modes and non-convex regions; an Armijo backtracking line search guarantees descent.
+
+Every setting starts from a second-order Taylor expansion of the equilibrium about the middle
+of the actuated range, so about two Newton steps reach a 1e-6 N residual.  Everything is
+vectorised over settings, and the Hessian is one matrix product of the cables' stiffness
+blocks with a fixed incidence tensor.
 """
 
 from __future__ import annotations

@@ -330,3 +330,18 @@ def test_default_projector_builds_once_and_caches(tmp_path, monkeypatch):
     path.write_bytes(b"corrupted")
     with pytest.raises(SafeSetError, match="corrupt"):
         load_default_projector(NORMAL, size=30, tension_limit=LIMIT, progress=False)
+
+
+def test_command_line_builds_resumes_and_refuses(tmp_path, capsys):
+    from envs.safety.build import main
+
+    out = tmp_path / "cli.npz"
+    args = ["--size", "8", "--limit", str(LIMIT), "--out", str(out), "--batch-size", "32",
+            "--no-progress"]
+    assert main(args) == 0
+    assert len(load_safe_set(out, NORMAL, LIMIT)) == 8
+    assert main(args) == 0
+    assert "already complete" in capsys.readouterr().out
+    # Same file, other limit: refused with the mismatching field named.
+    assert main([*args[:2], "--limit", "350", *args[4:]]) == 2
+    assert "tension_limit" in capsys.readouterr().err

@@ -1,0 +1,184 @@
+"""Speed of the safety constraint: safe-set build rate and nearest-safe-action latency.
+
+* ``build``: candidates screened per second by the tension model (equilibrium + tensions of
+  uniform random actions), per wall-clock second and per CPU second of this process (the
+  fairer figure on a shared machine), and the fraction below several tension limits.
+* ``query``: single-query latency (p50, p99) of :class:`SafeActionProjector` with the inverted
+  file (``ivf``, the default) and with scikit-learn's exact k-d tree (``exact``), side by side
+  with a brute-force L1 scan in numpy, at 100k and 1M entries, for three kinds of query:
+  ``uniform`` over the action box, ``near`` (a member plus N(0, 0.05^2) noise, clipped) and
+  ``member``.  Also the inverted file's recall (fraction of queries answered with the exact
+  nearest distance) and its mean extra L1 distance when it misses.
+
+Sets of 1M real safe settings take long to build, so the query benchmark uses a synthetic set
+of the same dimension and a similar shape by default: uniform actions whose mean is below
+-0.19 (about a quarter of the box, like the real set below 400 N, which also lies towards the
+relaxed corner).  ``--real`` uses a real set (built below ``--limit`` N, cached) instead.
+
+Figures are medians over ``--runs`` repetitions.  BLAS is limited to one thread.  Writes
+benchmarks/results/bench_safety.json.
+
+    python benchmarks/bench_safety.py [--runs 3] [--candidates 16384] [--queries 200]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from envs.safety import SafeActionProjector, TensionModel, load_default_safe_set  # noqa: E402
+from envs.superball.actions import action_to_rest_lengths  # noqa: E402
+from envs.superball.params import NORMAL  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results" / "bench_safety.json"
+LIMITS = (250.0, 300.0, 350.0, 400.0)
+
+
+def bench_build(runs: int, candidates: int) -> dict:
+    model = TensionModel(NORMAL)
+    wall, cpu, iters, max_t = [], [], [], []
+    for run in range(runs):
+        actions = np.random.default_rng(run).uniform(-1, 1, size=(candidates, 12))
+        t0, c0 = time.perf_counter(), time.process_time()
+        eq = model.equilibrium(action_to_rest_lengths(actions, NORMAL))
+        wall.append(candidates / (time.perf_counter() - t0))
+        cpu.append(candidates / (time.process_time() - c0))
+        iters.append(float(eq.iterations.mean()))
+        max_t.append(eq.tensions.max(axis=1))
+        assert eq.converged.all(), "every candidate's equilibrium converges"
+    mt = np.concatenate(max_t)
+    return {
+        "candidates_per_run": candidates,
+        "rate_wall_per_s": statistics.median(wall),
+        "rate_cpu_per_s": statistics.median(cpu),
+        "newton_iterations_mean": statistics.median(iters),
+        "max_tension_percentiles_N": {str(p): float(np.percentile(mt, p))
+                                      for p in (0, 1, 50, 99, 100)},
+        "safe_fraction": {f"{lim:g}N": float(np.mean(mt < lim)) for lim in LIMITS},
+    }
+
+
+def synthetic_set(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    out, have = [], 0
+    while have < n:
+        x = rng.uniform(-1, 1, size=(4 * n, 12))
+        x = x[x.mean(axis=1) < -0.19]
+        out.append(x)
+        have += len(x)
+    return np.concatenate(out)[:n].astype(np.float32)
+
+
+def _latencies(fn, queries: np.ndarray) -> np.ndarray:
+    ts = np.empty(len(queries))
+    for k, q in enumerate(queries):
+        t0 = time.perf_counter()
+        fn(q)
+        ts[k] = time.perf_counter() - t0
+    return ts * 1e6
+
+
+def bench_query(points: np.ndarray, runs: int, n_queries: int, slow_queries: int) -> dict:
+    rng = np.random.default_rng(1)
+    n = len(points)
+    t0 = time.perf_counter()
+    ivf = SafeActionProjector(points, method="ivf")
+    t_ivf = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    exact = SafeActionProjector(points, method="exact")
+    t_exact = time.perf_counter() - t0
+    pts64 = points.astype(np.float32)
+
+    def brute(q):
+        d = np.abs(pts64 - q.astype(np.float32)).sum(axis=1)
+        i = int(d.argmin())
+        return pts64[i], float(d[i])
+
+    kinds = {
+        "uniform": rng.uniform(-1, 1, size=(n_queries, 12)),
+        "near": np.clip(points[rng.integers(0, n, n_queries)]
+                        + rng.normal(0, 0.05, size=(n_queries, 12)), -1, 1),
+        "member": points[rng.integers(0, n, n_queries)].astype(np.float64),
+    }
+    out: dict = {"entries": n, "index_build_s": {"ivf": t_ivf, "exact": t_exact}}
+    for kind, qs in kinds.items():
+        row: dict = {}
+        for name, fn, m in (("ivf", ivf.project, n_queries),
+                            ("exact", exact.project, slow_queries),
+                            ("brute_force", brute, slow_queries)):
+            p50, p99 = [], []
+            for _ in range(runs):
+                lat = _latencies(fn, qs[:m])
+                p50.append(float(np.percentile(lat, 50)))
+                p99.append(float(np.percentile(lat, 99)))
+            row[name] = {"p50_us": statistics.median(p50), "p99_us": statistics.median(p99),
+                         "queries": m}
+        d_ivf = np.array([ivf.project(q)[1] for q in qs[:slow_queries]])
+        d_true = np.array([brute(q)[1] for q in qs[:slow_queries]])
+        miss = d_ivf > d_true + 1e-5
+        row["ivf_recall"] = float(1.0 - miss.mean())
+        row["ivf_mean_extra_l1_when_missed"] = float((d_ivf - d_true)[miss].mean()) if miss.any() \
+            else 0.0
+        row["mean_l1_moved"] = float(d_true.mean())
+        out[kind] = row
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--candidates", type=int, default=16384)
+    ap.add_argument("--queries", type=int, default=300, help="queries per run (ivf)")
+    ap.add_argument("--slow-queries", type=int, default=60,
+                    help="queries per run for the exact tree and brute force")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
+    ap.add_argument("--real", action="store_true", help="query real safe sets (slow build)")
+    ap.add_argument("--limit", type=float, default=400.0, help="N, limit of --real sets")
+    args = ap.parse_args()
+
+    results: dict = {
+        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                    "load_avg_1min_start": os.getloadavg()[0]},
+        "build": bench_build(args.runs, args.candidates),
+    }
+    b = results["build"]
+    print(f"build: {b['rate_wall_per_s']:.0f} candidates/s wall, "
+          f"{b['rate_cpu_per_s']:.0f}/s per CPU second, "
+          f"{b['newton_iterations_mean']:.2f} Newton steps; safe fraction {b['safe_fraction']}")
+    results["query"] = {}
+    for size in args.sizes:
+        if args.real:
+            points = load_default_safe_set(NORMAL, size=size, tension_limit=args.limit).actions
+            source = f"real, below {args.limit:g} N"
+        else:
+            points, source = synthetic_set(size), "synthetic (mean action < -0.19)"
+        r = bench_query(points, args.runs, args.queries, args.slow_queries)
+        r["source"] = source
+        results["query"][str(size)] = r
+        print(f"query, {size} entries ({source}); index build ivf {r['index_build_s']['ivf']:.1f}"
+              f" s, exact {r['index_build_s']['exact']:.1f} s")
+        for kind in ("uniform", "near", "member"):
+            row = r[kind]
+            cells = "  ".join(f"{m}: p50 {row[m]['p50_us']:8.0f} us p99 {row[m]['p99_us']:8.0f} us"
+                              for m in ("ivf", "exact", "brute_force"))
+            print(f"  {kind:8s} {cells}  ivf recall {row['ivf_recall']:.2f}")
+    results["machine"]["load_avg_1min_end"] = os.getloadavg()[0]
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
