@@ -123,6 +123,45 @@ def bench_physics_and_bound(actions: np.ndarray, physics_dt: float) -> tuple[_Cl
     return physics, bound
 
 
+def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
+    """CPU microseconds of each stage of one physics step (min of 5 repeats), mid-motion."""
+    import timeit
+
+    world = World(physics_dt=physics_dt)
+    robot = SuperBallRobot(world, NORMAL)
+    robot.place_on_face(0)
+    robot.set_motor_targets(action_to_motor_angles(_actions(1)[0], NORMAL))
+    world.step_for(0.5)
+    raw = robot._read()
+    stacked = robot._stacked(raw)
+    ha = stacked[6:, :3]
+    d, length, rate = robot._cables(stacked)
+    n = d / length[:, None]
+    wrenches = robot._wrenches(physics_dt)
+    ids, c = robot.body_ids, world.client
+
+    def reads() -> None:
+        for body in ids:
+            pb.getBasePositionAndOrientation(body, physicsClientId=c)
+            pb.getBaseVelocity(body, physicsClientId=c)
+
+    stages = {
+        "pybullet_reads": reads,
+        "read_to_numpy": robot._read,
+        "rod_kinematics": lambda: robot._stacked(raw),
+        "cable_lengths_rates": lambda: robot._cables(stacked),
+        "tensions_implicit_damping": lambda: robot._step_tension(ha, n, length, rate, physics_dt),
+        "all_robot_python_work": lambda: robot._wrenches(physics_dt),
+        "pybullet_force_calls": lambda: robot._apply(wrenches),
+    }
+    out = {}
+    for name, fn in stages.items():
+        timer = timeit.Timer(fn, timer=time.process_time)
+        out[name] = round(min(timer.repeat(number=number, repeat=5)) / number * 1e6, 2)
+    world.close()
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5)
@@ -172,6 +211,14 @@ def main() -> None:
         for k, v in med.items():
             lines.append(f"{k:16s} {clock_name:5s} {v:9.1f} {v * CONTROL_DT:12.1f} "
                          f"{med['pybullet_bound'] / v:11.2f}")
+    stages = stage_costs(args.physics_dt)
+    steps_per_control = round(CONTROL_DT / args.physics_dt)
+    for name, runs in (("pybullet_bound", cpu["pybullet_bound"]), ("physics", cpu["physics"])):
+        per_step = 1e6 / (statistics.median(runs) * steps_per_control)
+        stages[f"{name}_whole_physics_step"] = round(per_step, 2)
+    result["stage_cpu_us_per_physics_step"] = stages
+    lines.append("CPU us per physics step: " + ", ".join(
+        f"{k} {v}" for k, v in result["stage_cpu_us_per_physics_step"].items()))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print("\n".join(lines))
