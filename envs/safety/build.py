@@ -1,7 +1,7 @@
 """Command line: build (or resume building) a safe-action set.
 
     python -m envs.safety.build --size 100000 --seed 0 --out safe_set.npz [--robot normal]
-        [--limit 250] [--batch-size 8192] [--max-candidates N]
+        [--limit 250] [--batch-size 8192] [--max-candidates N] [--workers 2]
 
 Without ``--out`` the set goes to the default cache (what ``load_default_projector`` uses).
 Rerunning an interrupted command resumes it from ``<out>.partial``.
@@ -29,6 +29,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="tension limit in N (default: the robot's safe_tension_limit)")
     parser.add_argument("--batch-size", type=int, default=DEFAULT_BATCH_SIZE)
     parser.add_argument("--max-candidates", type=int, default=None)
+    parser.add_argument("--workers", type=int, default=1, help="parallel processes")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     params = ROBOTS[args.robot]
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
             pass
         build_safe_set(params, args.size, tension_limit=args.limit, seed=args.seed,
                        batch_size=args.batch_size, max_candidates=args.max_candidates,
-                       out=out, progress=not args.no_progress, log=print)
+                       out=out, progress=not args.no_progress, log=print,
+                       workers=args.workers)
     except SafeSetError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

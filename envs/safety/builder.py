@@ -13,6 +13,7 @@ import math
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,14 @@ def screen(
     return max_t, eq.converged & (max_t < tension_limit), eq.converged
 
 
+def _screen_batch(
+    model: TensionModel, limit: float, seed: int, index: int, batch_size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Draw and screen batch ``index`` (a picklable unit of work for worker processes)."""
+    cand = sample_batch(seed, index, batch_size)
+    return (cand, *screen(model, cand, limit))
+
+
 def build_safe_set(
     params: SuperBallParams,
     size: int,
@@ -73,6 +82,7 @@ def build_safe_set(
     model: TensionModel | None = None,
     stop_after_batches: int | None = None,
     log: Callable[[str], None] | None = None,
+    workers: int = 1,
 ) -> SafeSet:
     """Collect ``size`` safe actions.
 
@@ -86,6 +96,8 @@ def build_safe_set(
     :param progress: show a tqdm progress bar.
     :param stop_after_batches: stop (returning the incomplete set) after this many new
         batches; for interrupting a build on purpose.
+    :param workers: processes screening batches in parallel (batches are still consumed in
+        order, so the set does not depend on ``workers``).
     """
     if size < 1:
         raise ValueError(f"size must be >= 1, got {size}")
@@ -94,6 +106,8 @@ def build_safe_set(
     limit = params.safe_tension_limit if tension_limit is None else float(tension_limit)
     if not limit > 0:
         raise ValueError(f"tension_limit must be > 0 N, got {limit}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     if max_candidates is None:
         max_candidates = DEFAULT_MAX_CANDIDATES_PER_ENTRY * size
     model = TensionModel(params) if model is None else model
@@ -134,6 +148,7 @@ def build_safe_set(
 
         bar = tqdm(total=size, initial=min(found, size), unit="safe", desc="safe set")
     start, start_candidates, batches = time.perf_counter(), candidates, 0
+    pool = ProcessPoolExecutor(workers) if workers > 1 else None
     try:
         while found < size:
             if candidates >= max_candidates or (found == 0 and candidates >= EMPTY_GIVE_UP):
@@ -142,16 +157,23 @@ def build_safe_set(
                     f"{limit:g} N (smallest largest-tension seen: {smallest:.1f} N); wanted "
                     f"{size}. The limit excludes almost every setting for these parameters."
                 )
-            cand = sample_batch(seed, next_batch, batch_size)
-            max_t, safe, converged = screen(model, cand, limit)
-            unconverged += int(np.count_nonzero(~converged))
-            smallest = min(smallest, float(np.min(max_t)))
-            actions.append(cand[safe])
-            tensions.append(max_t[safe].astype(np.float32))
-            found += int(np.count_nonzero(safe))
-            candidates += batch_size
-            next_batch += 1
-            batches += 1
+            indices = range(next_batch, next_batch + workers)
+            if pool is None:
+                results = [_screen_batch(model, limit, seed, next_batch, batch_size)]
+            else:
+                results = list(pool.map(_screen_batch, [model] * workers, [limit] * workers,
+                                        [seed] * workers, indices, [batch_size] * workers))
+            for cand, max_t, safe, converged in results:
+                unconverged += int(np.count_nonzero(~converged))
+                smallest = min(smallest, float(np.min(max_t)))
+                actions.append(cand[safe])
+                tensions.append(max_t[safe].astype(np.float32))
+                found += int(np.count_nonzero(safe))
+                candidates += batch_size
+                next_batch += 1
+                batches += 1
+                if found >= size:
+                    break  # later batches of this round are dropped: same set for any workers
             if bar is not None:
                 rate = (candidates - start_candidates) / (time.perf_counter() - start)
                 bar.set_postfix(candidates=candidates, rate=f"{rate:.0f}/s",
@@ -163,6 +185,8 @@ def build_safe_set(
             if stop_after_batches is not None and batches >= stop_after_batches and not done:
                 return snapshot(complete=False)
     finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
         if bar is not None:
             bar.close()
     result = snapshot(complete=True)

@@ -207,6 +207,12 @@ def test_resumed_build_equals_uninterrupted(tmp_path):
     np.testing.assert_array_equal(load_safe_set(out, NORMAL, LIMIT).actions, whole.actions)
 
 
+def test_parallel_build_gives_the_same_set():
+    kw = dict(tension_limit=LIMIT, seed=4, batch_size=32)
+    np.testing.assert_array_equal(build_safe_set(NORMAL, 12, workers=2, **kw).actions,
+                                  build_safe_set(NORMAL, 12, **kw).actions)
+
+
 def test_impossible_limit_fails_fast_with_figures():
     with pytest.raises(SafeSetError, match=r"0 safe settings among .* below 100 N"):
         build_safe_set(NORMAL, 5, tension_limit=100.0, batch_size=8192)
