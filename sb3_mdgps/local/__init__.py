@@ -5,7 +5,13 @@ KL-constrained LQR update."""
 from sb3_mdgps.local.cost import CostDerivatives, QuadraticCost
 from sb3_mdgps.local.dynamics import LinearDynamics
 from sb3_mdgps.local.fit import DynamicsPrior, NIWPrior, fit_dynamics, transition_tuples
-from sb3_mdgps.local.kl import kl_constrained_lqr, kl_penalty, policy_kl
+from sb3_mdgps.local.kl import (
+    KLConstrainedSolution,
+    kl_constrained_lqr,
+    kl_penalty,
+    policy_kl,
+    solve_kl_constrained,
+)
 from sb3_mdgps.local.lqr import NotPositiveDefiniteError, backward_pass, forward_pass, lqr
 from sb3_mdgps.local.policy import LinearGaussianPolicy
 from sb3_mdgps.local.prior import GMMPrior
@@ -14,6 +20,7 @@ __all__ = [
     "CostDerivatives",
     "DynamicsPrior",
     "GMMPrior",
+    "KLConstrainedSolution",
     "LinearDynamics",
     "LinearGaussianPolicy",
     "NIWPrior",
@@ -26,5 +33,6 @@ __all__ = [
     "kl_penalty",
     "lqr",
     "policy_kl",
+    "solve_kl_constrained",
     "transition_tuples",
 ]

@@ -96,21 +96,22 @@ def fit_dynamics(
     Zt = np.ascontiguousarray(np.swapaxes(Z, 0, 1))  # (T, N, D)
     mean = Zt.mean(axis=1)
     dev = Zt - mean[:, None]
-    sigma = np.swapaxes(dev, 1, 2) @ dev / N
-    if prior is not None:
+    sigma = np.swapaxes(dev, 1, 2) @ dev  # N times the empirical covariance
+    if prior is None:
+        sigma /= N
+    else:
         niw = prior.eval(Zt)
         check_shape("prior mu0", niw.mu0, (T, D))
         check_shape("prior Phi", niw.Phi, (T, D, D))
         m = np.broadcast_to(np.asarray(niw.m, dtype=np.float64), (T,))
         n0 = np.broadcast_to(np.asarray(niw.n0, dtype=np.float64), (T,))
         d = mean - niw.mu0
-        shrink = (N * m / (N + m))[:, None, None]
-        sigma = (N * sigma + niw.Phi + shrink * d[:, :, None] * d[:, None, :]) / (N + n0)[
-            :, None, None
-        ]
-    sigma = symmetrize(sigma)
+        sigma += niw.Phi
+        sigma += (N * m / (N + m))[:, None, None] * d[:, :, None] * d[:, None, :]
+        sigma /= (N + n0)[:, None, None]
 
-    a = sigma[:, :dXU, :dXU] + regularization * np.eye(dXU)
+    # Only the blocks used below are symmetrised (the full (T, D, D) pass is costly).
+    a = symmetrize(sigma[:, :dXU, :dXU]) + regularization * np.eye(dXU)
     b = sigma[:, :dXU, dXU:]
     Fm = np.swapaxes(np.linalg.solve(a, b), 1, 2)  # (T, dX, dXU)
     fv = mean[:, dXU:] - np.einsum("tij,tj->ti", Fm, mean[:, :dXU])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -82,6 +83,27 @@ def kl_penalty(reference: LinearGaussianPolicy) -> tuple[np.ndarray, np.ndarray]
     return PKLm, PKLv
 
 
+@dataclass(frozen=True)
+class KLConstrainedSolution:
+    """Outcome of :func:`solve_kl_constrained`.
+
+    Attributes:
+        policy: the new policy.
+        eta: its Lagrange multiplier η.
+        kl: its total KL divergence from the reference over the horizon.
+        n_passes: backward passes spent (one per η tried).
+        status: "converged" (|KL − ε| ≤ kl_tol·ε), "slack" (KL < ε even at eta_min),
+            "max_passes" (search stopped; the best solution with KL ≤ ε) or "eta_max"
+            (KL > ε even at eta_max; the reference itself is returned).
+    """
+
+    policy: LinearGaussianPolicy
+    eta: float
+    kl: float
+    n_passes: int
+    status: str
+
+
 def kl_constrained_lqr(
     dynamics: LinearDynamics,
     cost: QuadraticCost,
@@ -92,8 +114,41 @@ def kl_constrained_lqr(
     eta_min: float = 1e-8,
     eta_max: float = 1e16,
     kl_tol: float = 0.1,
-    max_evals: int = 50,
+    max_passes: int = 50,
 ) -> tuple[LinearGaussianPolicy, float, float]:
+    """Minimise the expected cost under ``dynamics`` subject to a bound on the KL divergence
+    from ``reference`` summed over the horizon; :func:`solve_kl_constrained` describes the
+    method and the arguments.
+
+    Returns:
+        (policy, eta, kl): the new policy, its η and its total KL from ``reference``.
+    """
+    sol = solve_kl_constrained(
+        dynamics,
+        cost,
+        reference,
+        kl_bound,
+        eta0=eta0,
+        eta_min=eta_min,
+        eta_max=eta_max,
+        kl_tol=kl_tol,
+        max_passes=max_passes,
+    )
+    return sol.policy, sol.eta, sol.kl
+
+
+def solve_kl_constrained(
+    dynamics: LinearDynamics,
+    cost: QuadraticCost,
+    reference: LinearGaussianPolicy,
+    kl_bound: float,
+    *,
+    eta0: float = 1.0,
+    eta_min: float = 1e-8,
+    eta_max: float = 1e16,
+    kl_tol: float = 0.1,
+    max_passes: int = 50,
+) -> KLConstrainedSolution:
     """Minimise the expected cost under ``dynamics`` subject to a bound on the KL divergence
     from ``reference`` summed over the horizon, KL measured under the new policy's own
     forward-pass marginals.
@@ -112,13 +167,13 @@ def kl_constrained_lqr(
         eta0: initial η (e.g. the previous iteration's).
         eta_min, eta_max: search range of η.
         kl_tol: converged when |KL − ε| ≤ kl_tol·ε.
-        max_evals: maximum number of backward passes.
+        max_passes: maximum number of backward passes.
 
     Returns:
-        (policy, eta, kl): the new policy, its η and its total KL. If even ``eta_min``
-        leaves the bound slack (KL < ε), that solution is returned (the cost dominates and
-        the mean controller is the LQR one). If the search does not converge, the best
-        feasible (KL ≤ ε) solution found is returned with a RuntimeWarning.
+        The solution. If even ``eta_min`` leaves the bound slack (KL < ε), that solution is
+        returned (the cost dominates and the mean controller is the LQR one). If the search
+        does not converge, the best feasible (KL ≤ ε) solution found is returned with a
+        RuntimeWarning.
     """
     check_cost_fits(dynamics, cost)
     check_policy_fits(dynamics, reference, "reference")
@@ -130,8 +185,8 @@ def kl_constrained_lqr(
         raise ValueError(f"eta0 must be > 0, got {eta0}")
     if not 0 < kl_tol < 1:
         raise ValueError(f"kl_tol must be in (0, 1), got {kl_tol}")
-    if max_evals < 2:
-        raise ValueError(f"max_evals must be >= 2, got {max_evals}")
+    if max_passes < 2:
+        raise ValueError(f"max_passes must be >= 2, got {max_passes}")
 
     PKLm, PKLv = kl_penalty(reference)
     Cm, cv = cost.Cm, cost.cv
@@ -160,7 +215,7 @@ def kl_constrained_lqr(
     s = min(max(math.log(eta0), s_min), s_max)
     pol, kl = solve(s)
     if pol is not None and converged(kl):
-        return pol, math.exp(s), kl
+        return KLConstrainedSolution(pol, math.exp(s), kl, evals, "converged")
     lo = hi = None  # (s, policy, kl)
     step = math.log(10.0)
     if kl > kl_bound:
@@ -172,7 +227,7 @@ def kl_constrained_lqr(
             step *= 2.0
             pol, kl = solve(s)
             if pol is not None and converged(kl):
-                return pol, math.exp(s), kl
+                return KLConstrainedSolution(pol, math.exp(s), kl, evals, "converged")
             if kl > kl_bound:
                 lo = (s, pol, kl)
             else:
@@ -186,17 +241,17 @@ def kl_constrained_lqr(
                 RuntimeWarning,
                 stacklevel=2,
             )
-            return reference, eta_max, 0.0
+            return KLConstrainedSolution(reference, eta_max, 0.0, evals, "eta_max")
     else:
         hi = (s, pol, kl)
         while lo is None:
             if hi[0] <= s_min:
-                return hi[1], math.exp(hi[0]), hi[2]  # bound slack even at eta_min
+                return KLConstrainedSolution(hi[1], math.exp(hi[0]), hi[2], evals, "slack")
             s = max(hi[0] - step, s_min)
             step *= 2.0
             pol, kl = solve(s)
             if pol is not None and converged(kl):
-                return pol, math.exp(s), kl
+                return KLConstrainedSolution(pol, math.exp(s), kl, evals, "converged")
             if kl > kl_bound:
                 lo = (s, pol, kl)
             else:
@@ -206,7 +261,7 @@ def kl_constrained_lqr(
     side = 0  # which end was kept last time (Illinois down-weighting)
     g_lo = math.log(lo[2]) - log_bound if lo[1] is not None else math.inf
     g_hi = math.log(max(hi[2], 1e-300)) - log_bound
-    while evals < max_evals:
+    while evals < max_passes:
         if math.isfinite(g_lo):
             s = (lo[0] * g_hi - hi[0] * g_lo) / (g_hi - g_lo)
             # Keep strictly inside; fall back to bisection if the secant sticks to an end.
@@ -216,7 +271,7 @@ def kl_constrained_lqr(
             s = 0.5 * (lo[0] + hi[0])
         pol, kl = solve(s)
         if pol is not None and converged(kl):
-            return pol, math.exp(s), kl
+            return KLConstrainedSolution(pol, math.exp(s), kl, evals, "converged")
         if kl > kl_bound:
             lo = (s, pol, kl)
             g_lo = math.log(kl) - log_bound if pol is not None else math.inf
@@ -234,4 +289,4 @@ def kl_constrained_lqr(
         RuntimeWarning,
         stacklevel=2,
     )
-    return hi[1], math.exp(hi[0]), hi[2]
+    return KLConstrainedSolution(hi[1], math.exp(hi[0]), hi[2], evals, "max_passes")

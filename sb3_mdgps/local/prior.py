@@ -79,9 +79,12 @@ class GMMPrior:
         self._center: np.ndarray | None = None
         self._scale: np.ndarray | None = None
         self._components: np.ndarray | None = None
-        # Full-space component moments (K, D), (K, D, D).
+        # Full-space component moments (K, D), (K, D, D), and second moments about the data
+        # mean ``_origin``, flattened (K, D*D), so eval is one matrix product.
         self._means: np.ndarray | None = None
         self._covs: np.ndarray | None = None
+        self._origin: np.ndarray | None = None
+        self._second: np.ndarray | None = None
 
     @property
     def n_trajectories(self) -> int:
@@ -137,9 +140,13 @@ class GMMPrior:
         self._gmm = gmm
         if full_space:
             self._center = self._scale = self._components = None
-            self._means, self._covs = gmm.means_, gmm.covariances_
+            means, covs = gmm.means_, symmetrize(gmm.covariances_)
         else:
-            self._means, self._covs = self._full_moments(data, gmm.predict_proba(features))
+            means, covs = self._full_moments(data, gmm.predict_proba(features))
+        self._means, self._covs = means, covs
+        self._origin = data.mean(axis=0)
+        dev = means - self._origin
+        self._second = (covs + dev[:, :, None] * dev[:, None, :]).reshape(K, D * D)
 
     def _new_gmm(self, K: int, warm_start: bool) -> GaussianMixture:
         return GaussianMixture(
@@ -160,8 +167,9 @@ class GMMPrior:
         # Floor the scale so dimensions that never vary are not blown up.
         self._scale = np.maximum(data.std(axis=0), 1e-3)
         standard = (data - self._center) / self._scale
-        _, _, vt = np.linalg.svd(standard, full_matrices=False)
-        self._components = vt[: self.projection_dim]
+        # Leading eigenvectors of the D x D scatter matrix (cheaper than an SVD of the data).
+        _, vecs = np.linalg.eigh(standard.T @ standard)
+        self._components = vecs[:, ::-1][:, : self.projection_dim].T
         return standard @ self._components.T
 
     def _features(self, points: np.ndarray) -> np.ndarray:
@@ -180,11 +188,10 @@ class GMMPrior:
         means = np.empty((K, D))
         covs = np.empty((K, D, D))
         eye = self.reg_covar * np.eye(D)
-        global_mean = data.mean(axis=0)
-        global_cov = np.cov(data.T, bias=True) + eye
         for k in range(K):
             if nk[k] < 1e-8:  # an emptied component: harmless placeholder, weight ~0
-                means[k], covs[k] = global_mean, global_cov
+                means[k] = data.mean(axis=0)
+                covs[k] = np.diag(data.var(axis=0)) + eye
                 continue
             sel = resp[:, k] > 1e-6 * resp[:, k].max()
             w = resp[sel, k] / resp[sel, k].sum()
@@ -206,7 +213,7 @@ class GMMPrior:
         Returns:
             NIWPrior with leading dimension T (1 for a single step).
         """
-        if self._gmm is None or self._means is None or self._covs is None:
+        if self._gmm is None or self._second is None:
             raise RuntimeError("GMMPrior.eval called before any update")
         points = np.asarray(points, dtype=np.float64)
         if points.ndim == 2:
@@ -215,13 +222,12 @@ class GMMPrior:
             raise ValueError(f"points must have shape (T, N, {self._dim}), got {points.shape}")
         T, N, D = points.shape
         feats = self._features(points.reshape(T * N, D))
-        resp = self._gmm.predict_proba(feats).reshape(T, N, -1)
-        w = resp.mean(axis=1)  # (T, K)
+        w = self._gmm.predict_proba(feats).reshape(T, N, -1).mean(axis=1)  # (T, K)
         mu0 = w @ self._means
-        K = w.shape[1]
-        within = (w @ self._covs.reshape(K, D * D)).reshape(T, D, D)
-        diff = self._means[None] - mu0[:, None]  # (T, K, D)
-        between = np.swapaxes(diff * w[:, :, None], 1, 2) @ diff
-        sigma0 = symmetrize(within + between)
+        # Σ₀ = Σ_k w_k (Σ_k + (μ_k − o)(μ_k − o)ᵀ) − (μ₀ − o)(μ₀ − o)ᵀ about the data mean o,
+        # which is the mixture covariance and exactly symmetric; Φ = strength·Σ₀.
+        Phi = ((self.strength * w) @ self._second).reshape(T, D, D)
+        dev = mu0 - self._origin
+        Phi -= self.strength * dev[:, :, None] * dev[:, None, :]
         m = np.full(T, self.strength)
-        return NIWPrior(mu0=mu0, Phi=self.strength * sigma0, m=m, n0=m.copy())
+        return NIWPrior(mu0=mu0, Phi=Phi, m=m, n0=m.copy())

@@ -14,6 +14,7 @@ from sb3_mdgps.local import (
     kl_constrained_lqr,
     lqr,
     policy_kl,
+    solve_kl_constrained,
 )
 
 T, DX, DU = 20, 5, 2
@@ -56,8 +57,10 @@ def test_huge_bound_returns_lqr_solution() -> None:
     rng = np.random.default_rng(1)
     dyn = random_dynamics(rng, T, DX, DU, 1.1)
     cost = random_cost(rng, T, DX, DU)
-    pol, eta, kl = kl_constrained_lqr(dyn, cost, random_policy(rng), kl_bound=1e9)
+    sol = solve_kl_constrained(dyn, cost, random_policy(rng), kl_bound=1e9)
+    pol, eta, kl = sol.policy, sol.eta, sol.kl
     ref = lqr(dyn, cost)
+    assert sol.status == "slack"
     assert eta == pytest.approx(1e-8)
     assert kl < 1e9
     assert np.linalg.norm(pol.K - ref.K) / np.linalg.norm(ref.K) < 1e-6
@@ -87,11 +90,15 @@ def test_warm_start_finds_the_same_solution() -> None:
     dyn = random_dynamics(rng, T, DX, DU, 1.0)
     cost = random_cost(rng, T, DX, DU)
     reference = random_policy(rng)
-    _, eta_a, _ = kl_constrained_lqr(dyn, cost, reference, 2.0, kl_tol=0.01)
+    first = solve_kl_constrained(dyn, cost, reference, 2.0, kl_tol=0.01)
+    assert first.status == "converged"
     for eta0 in (1e-6, 1e6):
         _, eta_b, kl_b = kl_constrained_lqr(dyn, cost, reference, 2.0, eta0=eta0, kl_tol=0.01)
         assert abs(kl_b - 2.0) <= 0.02
-        assert eta_b == pytest.approx(eta_a, rel=0.05)
+        assert eta_b == pytest.approx(first.eta, rel=0.05)
+    # Starting at the answer costs one pass.
+    again = solve_kl_constrained(dyn, cost, reference, 2.0, eta0=first.eta, kl_tol=0.01)
+    assert again.n_passes == 1 and again.eta == first.eta
 
 
 def test_linear_cost_gets_positive_definite_solution_through_eta() -> None:
