@@ -162,3 +162,18 @@ def test_sb3_agent_round_trip(tmp_path):
         train_sb3("trpo", 10, env_id=ROLLER)
     with pytest.raises(FileNotFoundError, match="description"):
         load_sb3_agent(tmp_path / "nothing")
+
+
+@pytest.mark.slow  # building MDGPS imports and sets up its whole stack (~10-20 s)
+def test_mdgps_global_policy_loads_like_an_sb3_model(tmp_path):
+    import gymnasium as gym
+
+    from sb3_mdgps.baselines import SB3Agent, save_sb3_agent
+    from sb3_mdgps.mdgps import MDGPS
+
+    model = MDGPS(gym.make("PointMass-v0"), seed=0, device="cpu")
+    save_sb3_agent(SB3Agent(model, {"obs_noise": 0.0}), "mdgps", tmp_path / "mdgps_full_6")
+    back = load_sb3_agent(tmp_path / "mdgps_full_6")
+    obs = np.array([[0.5, -0.2, 0.1, 0.0]], dtype=np.float32)
+    np.testing.assert_array_equal(back.predict(obs)[0], model.predict(obs, deterministic=True)[0])
+    assert back.env_kwargs == {"obs_noise": 0.0}
