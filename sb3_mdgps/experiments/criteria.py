@@ -24,8 +24,9 @@ def _check_tolerances(window: int, rel_tol: float, abs_tol: float) -> None:
 
 @dataclass(frozen=True)
 class Stabilisation:
-    """A segment has stabilised once its last ``window`` iterations' mean sampled distances
-    (m) lie within a band of width max(rel_tol · |latest|, abs_tol) and its end states'
+    """A segment has stabilised once it has had at least ``min_updates`` updates (the paper
+    trains p^1 "for several iterations" first), its last ``window`` iterations' mean sampled
+    distances (m) lie within a band of width max(rel_tol · |latest|, abs_tol) and its end states'
     spread (the largest per-axis standard deviation of the centre of mass over the samples,
     m) is at most ``max_end_spread``; after ``max_wait`` updates it counts as stabilised
     regardless, so a chain always trains all its segments.
@@ -35,14 +36,18 @@ class Stabilisation:
     rel_tol: float = 0.15
     abs_tol: float = 0.05
     max_end_spread: float = 0.1
-    max_wait: int = 12
+    min_updates: int = 5
+    max_wait: int = 10
 
     def __post_init__(self) -> None:
         _check_tolerances(self.window, self.rel_tol, self.abs_tol)
         if not self.max_end_spread > 0:
             raise ValueError(f"max_end_spread must be > 0, got {self.max_end_spread!r}")
-        if self.max_wait < self.window:
-            raise ValueError(f"max_wait must be >= window={self.window}, got {self.max_wait!r}")
+        low = max(self.window, self.min_updates)
+        if self.max_wait < low:
+            raise ValueError(
+                f"max_wait must be >= max(window, min_updates)={low}, got {self.max_wait!r}"
+            )
 
     def __call__(self, distances: Sequence[float], end_spread: float) -> bool:
         """Whether a segment with these per-iteration mean distances (one per update so
@@ -50,7 +55,7 @@ class Stabilisation:
         d = np.asarray(distances, dtype=np.float64)
         if d.size >= self.max_wait:
             return True
-        if d.size < self.window:
+        if d.size < max(self.window, self.min_updates):
             return False
         recent = d[-self.window :]
         band = max(self.rel_tol * abs(recent[-1]), self.abs_tol)

@@ -243,11 +243,19 @@ def run_table2(
     config: Table2Config,
     arms: Sequence[str] = ARMS,
     log: Callable[[str], None] | None = print,
+    on_result: Callable[[list[ArmResult]], None] | None = None,
 ) -> list[ArmResult]:
-    """Both arms for every seed, one environment reused throughout."""
+    """Both arms for every seed (seed by seed, so a cut-short run stays balanced), one
+    environment reused throughout; ``on_result`` gets the results so far after each arm."""
     env = make_env(config)
+    results: list[ArmResult] = []
     try:
-        return [run_arm(a, s, config, env, log) for s in seeds for a in arms]
+        for seed in seeds:
+            for arm in arms:
+                results.append(run_arm(arm, seed, config, env, log))
+                if on_result is not None:
+                    on_result(results)
+        return results
     finally:
         env.close()
 
@@ -284,23 +292,28 @@ def main(argv: Sequence[str] | None = None) -> list[ArmResult]:
         trajopt=TrajOptConfig(init_var=args.init_var, base_kl_step=args.kl_step),
     )
     t0 = time.perf_counter()
-    # One BLAS thread: the fits are small, and the run is sized for one core.
-    with threadpool_limits(limits=1):
-        results = run_table2(args.seeds, config, args.arms)
     command = "python -m sb3_mdgps.experiments.table2 " + " ".join(
         [
             f"--seeds {' '.join(map(str, args.seeds))}",
             f"--out {args.out}",
             f"--arms {' '.join(args.arms)}",
             f"--face {args.face}",
+            f"--segment-steps {args.segment_steps}",
+            f"--segments {args.segments}",
             f"--iterations {args.iterations}",
             f"--samples {args.samples}",
             f"--init-var {args.init_var}",
             f"--kl-step {args.kl_step}",
         ]
     )
-    meta = {"command": command, "wall_s": time.perf_counter() - t0, "config": asdict(config)}
-    write_outputs(results, args.out, meta)
+
+    def save(results: list[ArmResult]) -> None:
+        meta = {"command": command, "wall_s": time.perf_counter() - t0, "config": asdict(config)}
+        write_outputs(results, args.out, meta)
+
+    # One BLAS thread: the fits are small, and the run is sized for one core.
+    with threadpool_limits(limits=1):
+        results = run_table2(args.seeds, config, args.arms, on_result=save)
     for line in summary_lines(results):
         print(line)
     return results

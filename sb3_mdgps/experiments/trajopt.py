@@ -38,16 +38,17 @@ class TrajOptConfig:
 
     Attributes:
         init_var: variance of the initial zero-mean controller N(0, init_var·I), in the
-            normalised action units (the paper's SUPERball runs: K = 0, k = 0).
-        base_kl_step: KL bound per time step; ε = base_kl_step · step_mult · T (the
-            reference's LQR-only SUPERball runs used 0.2).
+            normalised action units [-1, 1] (the paper's SUPERball runs: K = 0, k = 0); 1
+            explores the whole range, which the slow motors (0.2 m/s) low-pass anyway.
+        base_kl_step: KL bound per time step; ε = base_kl_step · step_mult · T (the paper's
+            SUPERball runs: 1.0; 0.2 learned markedly slower here in a 10-iteration probe).
         min_step_mult, max_step_mult: bounds of the step multiplier (reference: 0.1, 10).
         prior: keyword arguments of :class:`~sb3_mdgps.local.GMMPrior` (the reference's
             SUPERball settings, clustered in a 16-D principal subspace for speed).
     """
 
-    init_var: float = 0.25
-    base_kl_step: float = 0.2
+    init_var: float = 1.0
+    base_kl_step: float = 1.0
     min_step_mult: float = 0.1
     max_step_mult: float = 10.0
     prior: dict[str, Any] = field(

@@ -45,7 +45,9 @@ def test_settling_rejects_short_curves():
 
 # ---------------------------------------------------------------- stabilisation criterion
 def test_stabilisation_needs_a_plateau_and_tight_end_states():
-    rule = Stabilisation(window=3, rel_tol=0.1, abs_tol=0.05, max_end_spread=0.1, max_wait=8)
+    rule = Stabilisation(
+        window=3, rel_tol=0.1, abs_tol=0.05, max_end_spread=0.1, min_updates=3, max_wait=8
+    )
     assert not rule([0.5, 0.52], end_spread=0.0)  # fewer than `window` updates
     assert rule([0.1, 0.5, 0.52, 0.51], end_spread=0.05)  # ptp 0.02 <= 0.05
     assert not rule([0.1, 0.5, 0.52, 0.51], end_spread=0.2)  # scattered end states
@@ -58,7 +60,7 @@ def test_stabilisation_rejects_bad_settings():
     with pytest.raises(ValueError, match="window"):
         Stabilisation(window=1)
     with pytest.raises(ValueError, match="max_wait"):
-        Stabilisation(window=4, max_wait=3)
+        Stabilisation(window=4, min_updates=2, max_wait=3)
 
 
 # ---------------------------------------------------------------- step-size rule
