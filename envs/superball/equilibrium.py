@@ -1,7 +1,8 @@
 """Settled rest configurations of SUPERball on each ring face, computed once and cached.
 
 The paper's six initial states (Section V.B) are the robot at rest on its six ring faces.  We
-find each by simulation: drop the nominal shape onto flat ground face down, let it settle with
+find each by simulation: let the nominal shape contract to its prestressed shape in the air
+without gravity, set that face down on flat ground, switch gravity on and let it settle with
 extra (Bullet) velocity damping, then run on without that damping until it is at rest under
 the real dynamics.  The result is stored in a canonical frame: centre of mass above the origin,
 ground at z = 0, and the yaw that makes the natural rolling direction +x.
@@ -22,6 +23,7 @@ import pybullet as pb
 from envs.superball import geometry as g
 from envs.superball.params import SuperBallParams
 
+SHAPE_S = 3.0  # s of damped settling in the air without gravity (the prestressed shape)
 SETTLE_DAMPED_S = 4.0  # s of settling with Bullet damping
 SETTLE_UNDAMPED_S = 2.0  # s under the real dynamics afterwards
 SETTLE_DAMPING = 0.9  # Bullet's linear/angular damping during the damped phase (1/s-like)
@@ -92,15 +94,21 @@ def settled_configuration(
         robot = SuperBallRobot(world, params)
         theta = np.asarray(motor_angles, dtype=np.float64)
         robot.reset_motors(theta)
-        nodes = g.nominal_nodes(params.rod_length)
-        face_nodes = list(g.RING_FACES[face][0])
-        down = nodes[face_nodes].mean(axis=0)
-        nodes = nodes @ _rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0])).T
-        nodes[:, 2] += params.rod_radius - nodes[:, 2].min()
-        robot.set_node_configuration(nodes)
         for body in robot.body_ids:
             pb.changeDynamics(body, -1, linearDamping=SETTLE_DAMPING,
                               angularDamping=SETTLE_DAMPING, physicsClientId=world.client)
+        # 1. the prestressed shape, floating (far above the ground, no gravity)
+        pb.setGravity(0.0, 0.0, 0.0, physicsClientId=world.client)
+        robot.set_node_configuration(g.nominal_nodes(params.rod_length) + [0.0, 0.0, 10.0])
+        world.step_for(SHAPE_S)
+        # 2. face down on the ground, gravity on
+        nodes = robot.node_positions()
+        face_nodes = list(g.RING_FACES[face][0])
+        down = nodes[face_nodes].mean(axis=0) - nodes.mean(axis=0)
+        nodes = nodes @ _rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0])).T
+        nodes[:, 2] += params.rod_radius - nodes[:, 2].min()
+        robot.set_node_configuration(nodes)
+        pb.setGravity(*world.gravity.tolist(), physicsClientId=world.client)
         world.step_for(SETTLE_DAMPED_S)
         for body in robot.body_ids:
             pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
@@ -113,7 +121,9 @@ def settled_configuration(
     lowest = set(np.argsort(nodes[:, 2])[:3].tolist())
     if lowest != set(face_nodes):
         raise RuntimeError(
-            f"face {face} {tuple(face_nodes)} did not settle face down (lowest nodes {lowest})"
+            f"face {face} {tuple(face_nodes)} is not a stable rest for these parameters, "
+            f"gravity {gravity} m/s^2 and motor angles {motor_angles}: the robot tipped onto "
+            f"nodes {sorted(lowest)}"
         )
     heading = rolling_direction(nodes, face)
     com = nodes.mean(axis=0)

@@ -537,3 +537,13 @@ def test_damped_cables_only_dissipate():
     # what still moves after 5 s is a slow mode the cables barely stretch (so barely damp)
     assert _kinetic_energy(robot) < 1e-3 * energies[0]
     world.close()
+
+
+def test_an_unstable_face_is_reported():
+    """Fully contracted under double gravity the ring face is no stable base: placing there
+    says so instead of returning a robot that is not at rest."""
+    world = World(gravity_scale=2.0)
+    robot = SuperBallRobot(world)
+    with pytest.raises(RuntimeError, match="not a stable rest"):
+        robot.place_on_face(0, motor_angles=np.full(12, PULL))
+    world.close()
