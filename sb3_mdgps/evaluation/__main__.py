@@ -15,7 +15,7 @@ from pathlib import Path
 
 from envs.superball.scenarios import PRESETS
 from sb3_mdgps.evaluation.agents import builtin_specs, discover_specs
-from sb3_mdgps.evaluation.table import run_table
+from sb3_mdgps.evaluation.table import Table, run_table
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -30,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--agents", nargs="+", default=None, help="only these agent names")
     p.add_argument("--paper", action="store_true", help="put the paper's figures beside ours")
     p.add_argument("--open-loop-from", default=None, metavar="NAME")
+    p.add_argument(
+        "--merge", action="store_true", help="add these cells to the table already in --out"
+    )
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     return p
@@ -53,9 +56,11 @@ def main(argv: list[str] | None = None) -> int:
         specs, args.scenarios, args.trials, args.seconds, args.seed, args.workers,
         progress=not args.no_progress,
     )
-    table.config["command"] = "python -m sb3_mdgps.evaluation " + shlex.join(
-        sys.argv[1:] if argv is None else argv
-    )
+    table.config["commands"] = [
+        "python -m sb3_mdgps.evaluation " + shlex.join(sys.argv[1:] if argv is None else argv)
+    ]
+    if args.merge:
+        table = Table.load(args.out).merged(table)
     for path in table.save(args.out, paper=args.paper):
         print(f"wrote {path}")
     if not args.no_plots:

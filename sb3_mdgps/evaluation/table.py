@@ -65,6 +65,19 @@ class Table:
     cells: dict[tuple[str, str], EvalResult]
     config: dict[str, Any] = field(default_factory=dict)
 
+    def merged(self, newer: Table) -> Table:
+        """This table with ``newer``'s cells added (replacing any of the same agent and
+        scenario); both must come from the same protocol (trials, seconds, seed, env)."""
+        keys = ("n_trials", "seconds", "seed", "env_id")
+        mine, theirs = ({k: t.config.get(k) for k in keys} for t in (self, newer))
+        if mine != theirs:
+            raise ValueError(f"cannot merge tables of different protocols: {mine} vs {theirs}")
+        agents = self.agents + [a for a in newer.agents if a not in self.agents]
+        scenarios = self.scenarios + [s for s in newer.scenarios if s not in self.scenarios]
+        config = {**self.config, **newer.config}
+        config["commands"] = self.config.get("commands", []) + newer.config.get("commands", [])
+        return Table(agents, scenarios, {**self.cells, **newer.cells}, config)
+
     # --- writers -----------------------------------------------------------------------
     def rows(self, paper: bool = False) -> list[dict[str, Any]]:
         """One flat record per (agent, scenario) cell, in table order."""

@@ -88,15 +88,22 @@ def test_command_regenerates_the_table(tmp_path):
     from sb3_mdgps.evaluation.table import Table
 
     out = tmp_path / "table1"
-    argv = ["--models", str(tmp_path / "no_models"), "--out", str(out), "--trials", "2",
-            "--seconds", "1", "--scenarios", "normal", "end_cap_failure", "--workers", "1",
-            "--no-progress", "--paper"]
+    base = ["--models", str(tmp_path / "no_models"), "--out", str(out), "--trials", "2",
+            "--seconds", "1", "--workers", "1", "--no-progress"]
+    argv = [*base, "--scenarios", "normal", "end_cap_failure", "--paper"]
     assert main(argv) == 0
     table = Table.load(out)
     assert table.agents == ["hand_engineered", "do_nothing"]
     assert table.scenarios == ["normal", "end_cap_failure"]
-    assert table.config["command"].startswith("python -m sb3_mdgps.evaluation --models")
+    assert table.config["commands"][0].startswith("python -m sb3_mdgps.evaluation --models")
     assert (out / "table1_bars.png").is_file() and (out / "com_paths_normal.png").is_file()
     assert "(paper 10.27 ± 0.07)" in (out / "table1.md").read_text()
     with pytest.raises(SystemExit, match="unknown agents"):
         main([*argv, "--agents", "mdgps_full_6"])
+    # a later run adds a scenario to the saved table
+    main([*base, "--scenarios", "gravity_200", "--agents", "do_nothing", "--merge", "--no-plots"])
+    merged = Table.load(out)
+    assert merged.scenarios == ["normal", "end_cap_failure", "gravity_200"]
+    assert ("do_nothing", "gravity_200") in merged.cells
+    assert ("hand_engineered", "gravity_200") not in merged.cells
+    assert len(merged.config["commands"]) == 2
