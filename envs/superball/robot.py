@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as pb
-from scipy.linalg.blas import dsyrk as _dsyrk
 from scipy.linalg.lapack import dposv as _dposv
 
 from envs.superball import geometry as g
@@ -140,24 +139,19 @@ class SuperBallRobot:
         self._inertia_t = params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
         self._inertia_a = 0.5 * params.rod_mass * params.rod_radius**2
 
-        # Implicit damping (see _step_tension).  Cable ends e = 0..47 (first ends, then second
-        # ends): lever rows rho_e = s_e h a_rod(e) = _S_ends @ (h a), and the scatter of the
-        # scaled Jacobian rows [sign n / sqrt(m), sign (rho x n) / sqrt(I)] into J M^-1/2.
-        ends = np.concatenate([g.CABLES[:, 0], g.CABLES[:, 1]])
-        self._S_ends = n_mat[ends, g.N_RODS :]
-        sign = np.repeat([-1.0, 1.0], g.N_CABLES)[:, None]
-        self._end_scale = np.concatenate(
-            [np.repeat(sign / np.sqrt(params.rod_mass), 3, axis=1),
-             np.repeat(sign / np.sqrt(self._inertia_t), 3, axis=1)], axis=1
-        )
-        rows = np.tile(np.arange(g.N_CABLES), 2)
-        cols = 6 * node_rod[ends]
-        self._jac_index = (
-            (rows[:, None] * 6 * g.N_RODS + cols[:, None] + np.arange(6)[None, :]).ravel()
-        )
-        self._jac = np.zeros((g.N_CABLES, 6 * g.N_RODS))
+        # Implicit damping (see _step_tension): cable-rod incidences, sign sigma = -1 at a
+        # cable's first end and +1 at its second, and sigma * s (s = the end's side of the rod).
+        b_sig = np.zeros((g.N_CABLES, g.N_RODS))
+        b_sig_s = np.zeros((g.N_CABLES, g.N_RODS))
+        for c, (first, second) in enumerate(g.CABLES):
+            for node, sigma in ((first, -1.0), (second, 1.0)):
+                b_sig[c, node_rod[node]] = sigma
+                b_sig_s[c, node_rod[node]] = sigma * self._node_sign[node]
+        self._w1 = (b_sig @ b_sig.T) / params.rod_mass + (
+            self._h**2 / self._inertia_t) * (b_sig_s @ b_sig_s.T)
+        self._b_sig_s = b_sig_s / np.sqrt(self._inertia_t)
         self._undamped = params.cable_damping == 0.0
-        self._inv_damping = np.asfortranarray(np.diag(1.0 / np.maximum(self._damping, 1e-300)))
+        self._inv_damping = np.diag(1.0 / np.maximum(self._damping, 1e-300))
 
         self._body_ids = self._create_bodies()
         self._rest = np.empty(g.N_CABLES)
@@ -393,6 +387,11 @@ class SuperBallRobot:
         at rest, so equilibria do not depend on the step.  The springs stay explicit
         (symplectic Euler, stable for omega_max dt < 2).  ``T_d`` is then clipped to the
         spring term as in the law.
+
+        ``A`` needs no Jacobian: cable ends on one rod have levers ``s h a`` along its axis,
+        so ``(s h a x n) . (s' h a x n') = s s' h^2 (n . n' - (a . n)(a . n'))`` and
+        ``A = W1 o (N N^T) - Q Q^T`` with the constant incidence weights ``W1`` and
+        ``Q[c, r] = sigma s (h a_r . n_c) / sqrt(I)`` on the cable's two rods.
         """
         stretch = length - self._rest
         taut = stretch > 0.0
@@ -400,14 +399,11 @@ class SuperBallRobot:
         if self._undamped:
             return spring
         n_taut = n * taut[:, None]  # slack cables: zero rows, so they take no part
-        n2 = np.concatenate((n_taut, n_taut))
-        rxn = ((self._S_ends @ ha)[:, :, None] * n2[:, None, :]).reshape(2 * g.N_CABLES, 9)
-        jac = self._jac  # J M^-1/2, (24, 36)
-        jac.flat[self._jac_index] = (
-            np.concatenate((n2, rxn @ _EPS), axis=1) * self._end_scale
-        ).ravel()
-        # lower triangle of dt J M^-1 J^T + diag(1/c)
-        system = _dsyrk(dt, jac.T, beta=1.0, c=self._inv_damping, trans=1, lower=1)
+        q = self._b_sig_s * (n_taut @ ha.T)
+        system = self._w1 * (n_taut @ n_taut.T)
+        system -= q @ q.T
+        system *= dt
+        system += self._inv_damping
         _, damp, info = _dposv(system, rate * taut, lower=1, overwrite_a=1, overwrite_b=1)
         if info != 0:
             raise FloatingPointError(f"implicit cable damping: dposv failed (info={info})")
