@@ -56,9 +56,10 @@ def resolve_scenario(
         name = next((k for k, v in PRESETS.items() if v == scenario), None)
         if name is not None:
             return EvalScenario(name, {"scenario": name}, env_id)
-        # a custom condition: the env takes each field as an override of the normal preset
-        fields = {"scenario": "normal", **dataclasses.asdict(scenario)}
-        return EvalScenario("custom", fields, env_id)
+        # a custom condition: the env takes the fields that differ as overrides of "normal"
+        normal = dataclasses.asdict(PRESETS["normal"])
+        changed = {k: v for k, v in dataclasses.asdict(scenario).items() if v != normal[k]}
+        return EvalScenario("custom", {"scenario": "normal", **changed}, env_id)
     raise TypeError(
         f"scenario must be a preset name, a Scenario or an EvalScenario, got {scenario!r}"
     )

@@ -102,3 +102,13 @@ def test_env_without_com_is_reported():
     no_com = EvalScenario("point", {}, "PointMass-v0")
     with pytest.raises(KeyError, match="com"):
         evaluate(ConstantAgent([0.0, 0.0]), no_com, n_trials=1, seconds=0.5)
+
+
+def test_superball_scenarios_become_env_options():
+    from envs.superball.scenarios import PRESETS, Scenario
+
+    assert resolve_scenario("heavy").env_kwargs == {"scenario": "heavy"}
+    assert resolve_scenario(PRESETS["hilly"]).name == "hilly"
+    custom = resolve_scenario(Scenario(gravity_scale=0.3, obs_noise=0.0))
+    assert custom.name == "custom"
+    assert custom.env_kwargs == {"scenario": "normal", "gravity_scale": 0.3, "obs_noise": 0.0}
