@@ -369,6 +369,20 @@ def test_terrain_shapes():
         w.close()
 
 
+@pytest.mark.parametrize("terrain", TERRAINS)
+def test_ground_normal_is_the_terrain_gradient(terrain):
+    world = World(terrain)
+    rng = np.random.default_rng(7)
+    eps = 0.05  # m: a quarter cell of the hill grid, so the finite difference sees the hill
+    for x, y in rng.uniform(-3, 3, (20, 2)):
+        gx = (world.ground_height(x + eps, y) - world.ground_height(x - eps, y)) / (2 * eps)
+        gy = (world.ground_height(x, y + eps) - world.ground_height(x, y - eps)) / (2 * eps)
+        expected = np.array([-gx, -gy, 1.0]) / np.linalg.norm([-gx, -gy, 1.0])
+        angle = np.arccos(np.clip(world.ground_normal(x, y) @ expected, -1, 1))
+        assert angle < (0.03 if terrain == "hilly" else 1e-6)
+    world.close()
+
+
 @pytest.mark.parametrize("terrain", ["hilly", "uphill", "downhill"])
 def test_placing_on_terrain_touches_and_settles(terrain):
     world = World(terrain)
