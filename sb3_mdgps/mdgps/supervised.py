@@ -63,7 +63,7 @@ def train_global_policy(
     dev = policy.device
     o = th.as_tensor(obs, dtype=th.float32, device=dev)
     mu = th.as_tensor(target, dtype=th.float32, device=dev)
-    lam = th.as_tensor(precision, dtype=th.float32, device=dev)
+    lam = th.tensor(np.asarray(precision), dtype=th.float32, device=dev)
     w = th.as_tensor(normalise_weights(weights), dtype=th.float32, device=dev)
     policy.set_training_mode(True)
     batch = min(batch_size, M)
