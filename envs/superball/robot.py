@@ -171,12 +171,11 @@ class SuperBallRobot:
         shape = pb.createCollisionShape(
             pb.GEOM_CAPSULE, radius=p.rod_radius, height=p.rod_length, physicsClientId=c
         )
-        visual = -1
-        if self.world.gui:
-            visual = pb.createVisualShape(
-                pb.GEOM_CAPSULE, radius=p.rod_radius, length=p.rod_length,
-                rgbaColor=[0.8, 0.5, 0.2, 1.0], physicsClientId=c,
-            )
+        # a visual shape for the GUI and for offscreen (TinyRenderer) images alike
+        visual = pb.createVisualShape(
+            pb.GEOM_CAPSULE, radius=p.rod_radius, length=p.rod_length,
+            rgbaColor=[0.8, 0.5, 0.2, 1.0], physicsClientId=c,
+        )
         nodes = g.nominal_nodes(p.rod_length)
         nodes[:, 2] += p.rod_length * (1 + 2 * len(self.world.robots))  # clear of others
         ids = []
