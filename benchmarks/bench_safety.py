@@ -3,6 +3,7 @@
 * ``build``: candidates screened per second by the tension model (equilibrium + tensions of
   uniform random actions), per wall-clock second and per CPU second of this process (the
   fairer figure on a shared machine), and the fraction below several tension limits.
+* ``build_workers``: the whole builder's rate with one and with two worker processes.
 * ``query``: single-query latency (p50, p99) of :class:`SafeActionProjector` with the inverted
   file (``ivf``, the default) and with scikit-learn's exact k-d tree (``exact``), side by side
   with a brute-force L1 scan in numpy, at 100k and 1M entries, for three kinds of query:
@@ -37,7 +38,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from envs.safety import SafeActionProjector, TensionModel, load_default_safe_set  # noqa: E402
+from envs.safety import (  # noqa: E402
+    SafeActionProjector,
+    TensionModel,
+    build_safe_set,
+    load_default_safe_set,
+)
 from envs.superball.actions import action_to_rest_lengths  # noqa: E402
 from envs.superball.params import NORMAL  # noqa: E402
 
@@ -67,6 +73,21 @@ def bench_build(runs: int, candidates: int) -> dict:
                                       for p in (0, 1, 50, 99, 100)},
         "safe_fraction": {f"{lim:g}N": float(np.mean(mt < lim)) for lim in LIMITS},
     }
+
+
+def bench_build_workers(runs: int, batches: int) -> dict:
+    """Whole-builder rate (sampling, screening, bookkeeping) with 1 and 2 worker processes,
+    interleaved in one run; the 400 N limit keeps the build from ending early."""
+    rates: dict[int, list[float]] = {1: [], 2: []}
+    for run in range(runs):
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            part = build_safe_set(NORMAL, 10**9, tension_limit=400.0, seed=100 + run,
+                                  stop_after_batches=batches, workers=workers)
+            rates[workers].append(part.meta["candidates"] / (time.perf_counter() - t0))
+    return {f"workers_{w}_rate_wall_per_s": statistics.median(r) for w, r in rates.items()} | {
+        "batches_per_run": batches, "batch_size": 8192,
+        "speedup_2_vs_1": statistics.median(rates[2]) / statistics.median(rates[1])}
 
 
 def synthetic_set(n: int, seed: int = 0) -> np.ndarray:
@@ -143,6 +164,8 @@ def main() -> None:
     ap.add_argument("--queries", type=int, default=300, help="queries per run (ivf)")
     ap.add_argument("--slow-queries", type=int, default=60,
                     help="queries per run for the exact tree and brute force")
+    ap.add_argument("--worker-batches", type=int, default=4,
+                    help="batches of 8192 per builder run")
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--real", action="store_true", help="query real safe sets (slow build)")
     ap.add_argument("--limit", type=float, default=400.0, help="N, limit of --real sets")
@@ -157,6 +180,10 @@ def main() -> None:
     print(f"build: {b['rate_wall_per_s']:.0f} candidates/s wall, "
           f"{b['rate_cpu_per_s']:.0f}/s per CPU second, "
           f"{b['newton_iterations_mean']:.2f} Newton steps; safe fraction {b['safe_fraction']}")
+    results["build_workers"] = bench_build_workers(args.runs, args.worker_batches)
+    bw = results["build_workers"]
+    print(f"builder: {bw['workers_1_rate_wall_per_s']:.0f}/s with 1 worker, "
+          f"{bw['workers_2_rate_wall_per_s']:.0f}/s with 2 (x{bw['speedup_2_vs_1']:.2f})")
     results["query"] = {}
     for size in args.sizes:
         if args.real:

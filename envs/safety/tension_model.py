@@ -72,10 +72,11 @@ class Equilibrium:
 
 
 def _incidence() -> np.ndarray:
-    """Coefficients m (24, 12 groups) with cable vector x_j - x_i = sum_p m[c, p] q_p / scale.
+    """Coefficients m (24, 12 groups): cable c's vector x_j - x_i = sum_p m[c, p] q_p, where
+    group 2r is rod r's centre c_r and group 2r + 1 is h u_r.
 
     Node ``i`` is end ``s`` of rod ``r`` (``s = +1`` for the rod's first node, ``-1`` for the
-    second), so ``x_i = c_r + s h u_r``; the axis coefficients here exclude ``h``.
+    second), so ``x_i = c_r + s h u_r``.
     """
     sign = np.empty(N_NODES)
     rod = np.empty(N_NODES, dtype=np.int64)
