@@ -149,6 +149,11 @@ class World:
 
         return NORMAL.ground_friction / NORMAL.rod_friction
 
+    @property
+    def terrain_extent(self) -> tuple[float, float, float, float] | None:
+        """(x_min, x_max, y_min, y_max) m of a bounded terrain (the hills); None if unbounded."""
+        return HILL_EXTENT if self._heightfield is not None else None
+
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) at world (x, y)."""
         if self._heightfield is not None:

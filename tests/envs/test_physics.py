@@ -391,6 +391,10 @@ def test_placing_on_terrain_touches_and_settles(terrain):
     nodes = robot.node_positions()
     clearance = np.array([nodes[i, 2] - world.ground_height(*nodes[i, :2]) for i in range(12)])
     assert clearance.min() == pytest.approx(NORMAL.rod_radius, abs=3e-3)
+    if terrain == "hilly":
+        with pytest.raises(ValueError, match="off the hilly terrain"):
+            robot.place_on_face(0, xy=(100.0, 0.0))
+        robot.place_on_face(4, xy=(0.7, -0.4))
     start = robot.com()
     world.step_for(3.0)
     assert _kinetic_energy(robot) < 1e-3
