@@ -15,7 +15,8 @@ matplotlib.use("Agg")  # files only
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sb3_mdgps.experiments.table2 import ARMS, CONTROL_DT, PAPER_TABLE2, ArmResult  # noqa: E402
+from envs.superball.env import CONTROL_DT  # noqa: E402
+from sb3_mdgps.experiments.table2 import ARMS, PAPER_TABLE2, ArmResult  # noqa: E402
 
 ARM_LABELS = {"sequential": "two sequential 5 s controllers", "single": "one 10 s controller"}
 CSV_FIELDS = (

@@ -39,8 +39,6 @@ from sb3_mdgps.experiments.trajopt import SegmentLearner, TrajOptConfig
 ARMS = ("sequential", "single")
 #: The paper's Table II (NTRT): episodes until convergence (upper bound) and 10 s distance (m).
 PAPER_TABLE2: dict[str, tuple[int, float]] = {"sequential": (700, 3.156), "single": (800, 1.228)}
-#: s per control step (SuperBall-v0 runs at 10 Hz).
-CONTROL_DT = 0.1
 
 
 @dataclass(frozen=True)

@@ -3,12 +3,15 @@ bit for bit, and a chained run is the uninterrupted run of the same actions."""
 
 from __future__ import annotations
 
+import csv
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import envs  # noqa: F401  (registers SuperBall-v0)
 from sb3_mdgps.experiments.chain import sample_chain
+from sb3_mdgps.experiments.report import write_outputs
 from sb3_mdgps.experiments.table2 import Table2Config, run_arm
 from sb3_mdgps.local import LinearGaussianPolicy
 
@@ -83,10 +86,14 @@ def test_sample_chain_rejects_bad_input(env):
         sample_chain(env, start, [], 1, np.random.default_rng(0))
 
 
-def test_small_run_of_both_arms_has_equal_step_budget(env):
+@pytest.fixture(scope="module")
+def small_run(env):
     config = Table2Config(segment_steps=3, n_iterations=3, n_samples=2)
-    seq = run_arm("sequential", 0, config, env)
-    single = run_arm("single", 0, config, env)
+    return config, [run_arm("sequential", 0, config, env), run_arm("single", 0, config, env)]
+
+
+def test_small_run_of_both_arms_has_equal_step_budget(small_run):
+    config, (seq, single) = small_run
     for it, (a, b) in enumerate(zip(seq.records, single.records, strict=True)):
         assert a.control_steps == b.control_steps == 2 * 6 * (it + 1)
         assert a.episodes == 2 * b.episodes == 2 * 2 * (it + 1)
@@ -103,3 +110,20 @@ def test_small_run_of_both_arms_has_equal_step_budget(env):
 def test_unknown_arm_is_named(env):
     with pytest.raises(ValueError, match="'triple'"):
         run_arm("triple", 0, Table2Config(n_iterations=3), env)
+
+
+def test_outputs_hold_every_iteration(small_run, tmp_path):
+    _, results = small_run
+    paths = write_outputs(results, tmp_path / "t2", {"command": "python -m x"})
+    assert sorted(p.name for p in paths) == ["curve.png", "summary.json", "table.csv", "table.md"]
+    with open(tmp_path / "t2" / "table.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["arm"], int(r["iteration"])) for r in rows] == [
+        (arm, it) for arm in ("sequential", "single") for it in range(3)
+    ]
+    got = [float(r["distance_10s"]) for r in rows]
+    want = [rec.distance_10s for res in results for rec in res.records]
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    md = (tmp_path / "t2" / "table.md").read_text()
+    assert "`python -m x`" in md and "3.156" in md and "1.228" in md
+    assert (tmp_path / "t2" / "curve.png").read_bytes()[:4] == b"\x89PNG"
