@@ -32,7 +32,7 @@ class SafeActionProjector:
 
     :param safe_actions: (N, 12) safe actions in [-1, 1].
     :param method: ``"ivf"`` (approximate, fast) or ``"exact"``.
-    :param n_cells: IVF: number of cells, default sqrt(N).
+    :param n_cells: IVF: number of cells, default 2 sqrt(N).
     :param n_probe: IVF: cells scanned per query.
     :param seed: IVF: seed of the k-means partition.
     """
@@ -102,7 +102,9 @@ class SafeActionProjector:
 
     def _build_ivf(self, n_cells: int | None, n_probe: int, seed: int) -> None:
         if n_cells is None:
-            n_cells = max(1, round(np.sqrt(self.size)))  # balances centre scan and cell scan
+            # ~2 sqrt(N) cells: scanning n_probe cells then costs about as much as ranking the
+            # centres (measured fastest at 1M entries, benchmarks/bench_safety.py).
+            n_cells = max(1, round(2.0 * np.sqrt(self.size)))
         n_cells = min(n_cells, self.size)
         # Centres from a subsample (k-means cost grows with N x cells); members are then filed
         # under their nearest centre.  Queries rank centres the same way, so a member's own

@@ -147,6 +147,9 @@ def load_safe_set(
     expected_sum = _checksum(actions, max_tensions, meta)
     if meta.get("checksum") != expected_sum:
         raise SafeSetError(f"{path} fails its checksum (corrupt or edited); rebuild it")
+    limit = meta.get("tension_limit")
+    if not isinstance(limit, float) or (len(max_tensions) and max_tensions.max() >= limit):
+        raise SafeSetError(f"{path} holds settings at or above its tension limit {limit!r}")
     if require_complete and not meta.get("complete", False):
         raise SafeSetError(f"{path} is an interrupted build; resume it with the builder")
     if params is not None:
