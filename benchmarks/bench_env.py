@@ -132,10 +132,11 @@ def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
     robot.place_on_face(0)
     robot.set_motor_targets(action_to_motor_angles(_actions(1)[0], NORMAL))
     world.step_for(0.5)
+    net, rest = robot._net, robot.rest_lengths
     raw = robot._read()
-    stacked = robot._stacked(raw)
+    stacked = net.stacked(raw)
     ha = stacked[6:, :3]
-    d, length, rate = robot._cables(stacked)
+    d, length, rate = net.cables(stacked)
     n = d / length[:, None]
     wrenches = robot._wrenches(physics_dt)
     ids, c = robot.body_ids, world.client
@@ -148,9 +149,10 @@ def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
     stages = {
         "pybullet_reads": reads,
         "read_to_numpy": robot._read,
-        "rod_kinematics": lambda: robot._stacked(raw),
-        "cable_lengths_rates": lambda: robot._cables(stacked),
-        "tensions_implicit_damping": lambda: robot._step_tension(ha, n, length, rate, physics_dt),
+        "rod_kinematics": lambda: net.stacked(raw),
+        "cable_lengths_rates": lambda: net.cables(stacked),
+        "tensions_implicit_damping": lambda: net.step_tensions(ha, n, length, rate, rest,
+                                                               physics_dt),
         "all_robot_python_work": lambda: robot._wrenches(physics_dt),
         "pybullet_force_calls": lambda: robot._apply(wrenches),
     }

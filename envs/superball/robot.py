@@ -1,14 +1,10 @@
 """The SUPERball robot in PyBullet: six capsule rods, 24 cables, 12 motors.
 
 Paper, Section III.A: six rods held together by 24 elastic cables, 12 of them actuated by one
-motor per end cap.  The cables are not PyBullet objects: every physics step the robot computes
-all 24 tension-only spring-damper forces in numpy and applies, per rod, one net force at the
-centre of mass and one torque (12 PyBullet calls instead of 48).
-
-Kinematics used throughout (rod ``r`` with centre ``p_r``, unit axis ``a_r`` from its end 0 to
-its end 1, half length ``h``): node = ``p_r + s * h * a_r`` with ``s = -1`` (end 0) or ``+1``
-(end 1), node velocity = ``v_r + s * h * (w_r x a_r)``.  Both are linear in the stacked rows
-``[p_r; h a_r]`` and ``[v_r; h w_r x a_r]``, so one matrix product gives every cable vector.
+motor per end cap.  The cables are not PyBullet objects: every physics step the robot reads the
+six rod states and :class:`~envs.superball.cables.CableNetwork` computes all 24 tension-only
+spring-damper forces in numpy; the robot applies, per rod, one net force at the centre of mass
+and one torque (12 PyBullet calls instead of 48).
 """
 
 from __future__ import annotations
@@ -17,46 +13,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as pb
-from scipy.linalg.lapack import dposv as _dposv
 
 from envs.superball import geometry as g
+from envs.superball.cables import ANG, LIN, POS, QUAT, CableNetwork, cable_tension, rod_inertia
 from envs.superball.params import NORMAL, SuperBallParams
 from envs.superball.state import build_state
 
 if TYPE_CHECKING:
     from envs.superball.world import World
 
-# Levi-Civita tensor flattened so that cross(u, v) = (u[:, :, None] * v[:, None, :]) @ _EPS.
-_EPS = np.zeros((9, 3))
-for _i, _j, _k, _s in [(0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1), (1, 0, 2, -1), (2, 1, 0, -1),
-                       (0, 2, 1, -1)]:
-    _EPS[3 * _i + _j, _k] = _s
-# z axis of a unit quaternion (x, y, z, w) as the quadratic form q q^T @ _QZ:
-# (2(xz + wy), 2(yz - wx), 1 - 2(x^2 + y^2)), where 1 = x^2 + y^2 + z^2 + w^2.
-_QZ = np.zeros((16, 3))
-for (_a, _b), _col, _s in [((0, 2), 0, 2), ((3, 1), 0, 2), ((1, 2), 1, 2), ((3, 0), 1, -2),
-                           ((0, 0), 2, -1), ((1, 1), 2, -1), ((2, 2), 2, 1), ((3, 3), 2, 1)]:
-    _QZ[4 * _a + _b, _col] += _s
+__all__ = ["SuperBallRobot", "cable_tension"]
+
 _EZ = np.array([0.0, 0.0, 1.0])
 _CLEAR_HEIGHT = 100.0  # m: lift that takes every rod clear of the terrain and of other robots
-
-
-def cable_tension(
-    length: np.ndarray,
-    length_rate: np.ndarray,
-    rest_length: np.ndarray,
-    stiffness: np.ndarray,
-    damping: np.ndarray,
-) -> np.ndarray:
-    """Tension-only spring-damper (reference: NTRT's cable model), vectorised over cables.
-
-    ``T = k (L - L0) + c dL/dt`` while ``L > L0`` and 0 when slack; the damping term is
-    clipped to the spring term, ``|c dL/dt| <= k (L - L0)``, so ``0 <= T <= 2 k (L - L0)``.
-    """
-    spring = stiffness * (length - rest_length)
-    damp = np.minimum(np.maximum(damping * length_rate, -spring), spring)
-    # When slack, spring < 0 and the clip returns spring, so the sum is negative -> 0.
-    return np.maximum(spring + damp, 0.0)
 
 
 def _check_params(p: SuperBallParams) -> None:
@@ -112,47 +81,8 @@ class SuperBallRobot:
         self.world = world
         self.params = params
         self._client = world.client
-        self._h = 0.5 * params.rod_length
-        node_rod, node_end = g.node_to_rod()
-        self._node_rod = node_rod
-        self._node_sign = 2.0 * node_end - 1.0  # end 0 -> -1, end 1 -> +1
-
-        # node = _N @ [p; h a]   (12 x 12);  cable vector = _G @ [p; h a]   (24 x 12)
-        n_mat = np.zeros((g.N_NODES, 2 * g.N_RODS))
-        n_mat[np.arange(g.N_NODES), node_rod] = 1.0
-        n_mat[np.arange(g.N_NODES), g.N_RODS + node_rod] = self._node_sign
-        b_mat = np.zeros((g.N_CABLES, g.N_NODES))
-        b_mat[np.arange(g.N_CABLES), g.CABLES[:, 1]] = 1.0
-        b_mat[np.arange(g.N_CABLES), g.CABLES[:, 0]] = -1.0
-        self._N = n_mat
-        self._G = b_mat @ n_mat
-        # Cable c pulls its first node towards its second with T n and the second back with
-        # -T n, so the generalised force on the rows [p; h a] is -G^T (T n).
-        self._neg_GT = -self._G.T.copy()
-        self._stiffness = np.concatenate(
-            [np.full(g.N_ACTUATED, params.actuated_stiffness),
-             np.full(g.N_PASSIVE, params.passive_stiffness)]
-        )
-        self._damping = np.full(g.N_CABLES, params.cable_damping)
-        self._qz_h = _QZ * self._h
-        # NTRT's rods are solid cylinders (Bullet's capsule inertia is a box approximation).
-        self._inertia_t = params.rod_mass * (3 * params.rod_radius**2 + params.rod_length**2) / 12
-        self._inertia_a = 0.5 * params.rod_mass * params.rod_radius**2
-
-        # Implicit damping (see _step_tension): cable-rod incidences, sign sigma = -1 at a
-        # cable's first end and +1 at its second, and sigma * s (s = the end's side of the rod).
-        b_sig = np.zeros((g.N_CABLES, g.N_RODS))
-        b_sig_s = np.zeros((g.N_CABLES, g.N_RODS))
-        for c, (first, second) in enumerate(g.CABLES):
-            for node, sigma in ((first, -1.0), (second, 1.0)):
-                b_sig[c, node_rod[node]] = sigma
-                b_sig_s[c, node_rod[node]] = sigma * self._node_sign[node]
-        self._w1 = (b_sig @ b_sig.T) / params.rod_mass + (
-            self._h**2 / self._inertia_t) * (b_sig_s @ b_sig_s.T)
-        self._b_sig_s = b_sig_s / np.sqrt(self._inertia_t)
-        self._undamped = params.cable_damping == 0.0
-        self._inv_damping = np.diag(1.0 / np.maximum(self._damping, 1e-300))
-
+        self._net = CableNetwork(params)
+        self._h = self._net.half_length
         self._body_ids = self._create_bodies()
         self._rest = np.empty(g.N_CABLES)
         self._target = np.empty(g.N_ACTUATED)
@@ -176,6 +106,7 @@ class SuperBallRobot:
             pb.GEOM_CAPSULE, radius=p.rod_radius, length=p.rod_length,
             rgbaColor=[0.8, 0.5, 0.2, 1.0], physicsClientId=c,
         )
+        inertia_t, inertia_a = rod_inertia(p)
         nodes = g.nominal_nodes(p.rod_length)
         nodes[:, 2] += p.rod_length * (1 + 2 * len(self.world.robots))  # clear of others
         ids = []
@@ -189,7 +120,7 @@ class SuperBallRobot:
                 body, -1, lateralFriction=p.rod_friction, rollingFriction=p.rolling_friction,
                 spinningFriction=0.0, restitution=p.restitution, linearDamping=0.0,
                 angularDamping=0.0,
-                localInertiaDiagonal=[self._inertia_t, self._inertia_t, self._inertia_a],
+                localInertiaDiagonal=[inertia_t, inertia_t, inertia_a],
                 physicsClientId=c,
             )
             ids.append(body)
@@ -270,7 +201,7 @@ class SuperBallRobot:
     @property
     def applied_tensions(self) -> np.ndarray:
         """Tensions (24,) N the last physics step applied (damping at the step's end, see
-        :meth:`_step_tension`); zeros before the first step after a reset."""
+        :meth:`CableNetwork.step_tensions`); zeros before the first step after a reset."""
         return self._last_tension.copy()
 
     @property
@@ -294,7 +225,7 @@ class SuperBallRobot:
 
     # ------------------------------------------------------------------ state reads
     def _read(self) -> np.ndarray:
-        """(6, 13) rows [position, linear velocity, quaternion xyzw, angular velocity]."""
+        """Rod rows (6, 13): columns POS, LIN, QUAT (xyzw), ANG of :mod:`~envs.superball.cables`."""
         c, pose, vel = self._client, pb.getBasePositionAndOrientation, pb.getBaseVelocity
         flat: list[float] = []
         for body in self._body_ids:
@@ -306,108 +237,52 @@ class SuperBallRobot:
             flat += ang
         return np.array(flat).reshape(g.N_RODS, 13)
 
-    def _stacked(self, raw: np.ndarray) -> np.ndarray:
-        """Rows [p_r, v_r] (6) over rows [h a_r, h w_r x a_r] (6): a (12, 6) array."""
-        q = raw[:, 6:10]
-        ha = (q[:, :, None] * q[:, None, :]).reshape(g.N_RODS, 16) @ self._qz_h
-        hwa = (raw[:, 10:13, None] * ha[:, None, :]).reshape(g.N_RODS, 9) @ _EPS
-        return np.concatenate((raw[:, :6], np.concatenate((ha, hwa), axis=1)))
-
-    def _cables(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Cable vectors d (24, 3), lengths L (24,) and rates dL/dt (24,)."""
-        dd = self._G @ stacked
-        d = dd[:, :3]
-        dots = (dd.reshape(g.N_CABLES, 2, 3) * d[:, None, :]).sum(axis=2)  # d.d, d.d'
-        length = np.sqrt(dots[:, 0])
-        return d, length, dots[:, 1] / length
+    def _nodes(self) -> np.ndarray:
+        """Node positions and velocities (12, 6), world frame."""
+        return self._net.nodes(self._net.stacked(self._read()))
 
     def node_positions(self) -> np.ndarray:
         """Rod-end positions (12, 3), world frame, m."""
-        return self._N @ self._stacked(self._read())[:, :3]
+        return self._nodes()[:, :3]
 
     def node_velocities(self) -> np.ndarray:
         """Rod-end velocities (12, 3), world frame, m/s."""
-        return self._N @ self._stacked(self._read())[:, 3:]
+        return self._nodes()[:, 3:]
 
     def rod_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Rod centres (6, 3) m and orientations (6, 4) as quaternions xyzw."""
-        raw = self._read()
-        return raw[:, 0:3].copy(), raw[:, 6:10].copy()
+        rods = self._read()
+        return rods[:, POS].copy(), rods[:, QUAT].copy()
 
     def rod_velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """Rod linear (6, 3) m/s and angular (6, 3) rad/s velocities, world frame."""
-        raw = self._read()
-        return raw[:, 3:6].copy(), raw[:, 10:13].copy()
+        rods = self._read()
+        return rods[:, LIN].copy(), rods[:, ANG].copy()
 
     def cable_lengths(self) -> np.ndarray:
         """Current cable lengths (24,) m, actuated first."""
-        return self._cables(self._stacked(self._read()))[1]
+        return self._net.cables(self._net.stacked(self._read()))[1]
 
     def cable_tensions(self) -> np.ndarray:
         """Cable tensions (24,) N at the current state by the cable law (:func:`cable_tension`,
         damping at the current rates), actuated first; >= 0, 0 when slack."""
-        _, length, rate = self._cables(self._stacked(self._read()))
-        return cable_tension(length, rate, self._rest, self._stiffness, self._damping)
+        _, length, rate = self._net.cables(self._net.stacked(self._read()))
+        return cable_tension(length, rate, self._rest, self._net.stiffness, self._net.damping)
 
     def state(self) -> np.ndarray:
         """The 96-D state of :mod:`envs.superball.state`."""
-        nodes = self._N @ self._stacked(self._read())
+        nodes = self._nodes()
         return build_state(nodes[:, :3], nodes[:, 3:], self.motor_angles, self._motor_vel)
 
     def kinetic_energy(self) -> float:
-        """Kinetic energy (J) of the six rods: translation plus rotation with the solid
-        cylinder's transverse and axial inertia."""
-        raw = self._read()
-        ha = self._stacked(raw)[g.N_RODS :, :3]
-        w = raw[:, 10:13]
-        spin = (w * ha).sum(axis=1) / self._h
-        transverse = (w * w).sum(axis=1) - spin * spin
-        return 0.5 * float(
-            self.params.rod_mass * (raw[:, 3:6] ** 2).sum()
-            + self._inertia_t * transverse.sum() + self._inertia_a * (spin * spin).sum()
-        )
+        """Kinetic energy (J) of the six rods (solid cylinders)."""
+        return self._net.kinetic_energy(self._read())
 
     def com(self) -> np.ndarray:
         """Centre of mass (3,) m: the mean of the rod centres (all rods weigh the same)."""
-        return self._read()[:, 0:3].mean(axis=0)
+        return self._read()[:, POS].mean(axis=0)
 
     # ------------------------------------------------------------------ physics step
-    def _step_tension(
-        self, ha: np.ndarray, n: np.ndarray, length: np.ndarray, rate: np.ndarray, dt: float
-    ) -> np.ndarray:
-        """Tensions (24,) for one physics step: the cable law of :func:`cable_tension` with the
-        damping term taken at the end of the step (linearly implicit Euler).
-
-        ``ha`` (6, 3) holds h a_r, ``n`` (24, 3) the cables' unit vectors.  Explicit damping
-        needs ``dt * eig(c J M^-1 J^T) < 2``: under 1.5 ms at NTRT's c = 200 N s/m.  Taking
-        ``T_d = c dL/dt`` at the velocity the damping itself leaves at the step's end,
-        ``dL/dt - dt A T_d`` with ``A = J M^-1 J^T`` (cable-space inverse mass), gives
-        ``(1/c + dt A) T_d = dL/dt`` over the taut cables: stable at any step, and exactly 0
-        at rest, so equilibria do not depend on the step.  The springs stay explicit
-        (symplectic Euler, stable for omega_max dt < 2).  ``T_d`` is then clipped to the
-        spring term as in the law.
-
-        ``A`` needs no Jacobian: cable ends on one rod have levers ``s h a`` along its axis,
-        so ``(s h a x n) . (s' h a x n') = s s' h^2 (n . n' - (a . n)(a . n'))`` and
-        ``A = W1 o (N N^T) - Q Q^T`` with the constant incidence weights ``W1`` and
-        ``Q[c, r] = sigma s (h a_r . n_c) / sqrt(I)`` on the cable's two rods.
-        """
-        stretch = length - self._rest
-        taut = stretch > 0.0
-        spring = self._stiffness * (stretch * taut)
-        if self._undamped:
-            return spring
-        n_taut = n * taut[:, None]  # slack cables: zero rows, so they take no part
-        q = self._b_sig_s * (n_taut @ ha.T)
-        system = self._w1 * (n_taut @ n_taut.T)
-        system -= q @ q.T
-        system *= dt
-        system += self._inv_damping
-        _, damp, info = _dposv(system, rate * taut, lower=1, overwrite_a=1, overwrite_b=1)
-        if info != 0:
-            raise FloatingPointError(f"implicit cable damping: dposv failed (info={info})")
-        return spring + np.minimum(np.maximum(damp, -spring), spring)
-
     def pre_step(self, dt: float) -> None:
         """Motor update and cable forces for one physics step of ``dt`` seconds.
 
@@ -417,23 +292,14 @@ class SuperBallRobot:
         self._apply(self._wrenches(dt))
 
     def _wrenches(self, dt: float) -> list[list[float]]:
-        """Update the motors and return per rod the cable force (rows 0-5), torque (rows
-        6-11) and centre of mass (rows 12-17): one force at the centre and one torque
-        ``h a x sum_ends s F`` replace the 48 end forces."""
+        """Update the motors and return :meth:`CableNetwork.wrenches`' rows as lists."""
         self._update_motors(dt)
-        raw = self._read()
-        stacked = self._stacked(raw)
-        ha = stacked[g.N_RODS :, :3]
-        d, length, rate = self._cables(stacked)
-        n = d / length[:, None]
-        tension = self._step_tension(ha, n, length, rate, dt)
+        tension, wrenches = self._net.wrenches(self._read(), self._rest, dt)
         self._last_tension = tension
         tmax = tension.max()
         if tmax > self._max_tension:
             self._max_tension = float(tmax)
-        gen = self._neg_GT @ (tension[:, None] * n)  # (12, 3): [F_r; sum_ends s F]
-        torque = (ha[:, :, None] * gen[g.N_RODS :, None, :]).reshape(g.N_RODS, 9) @ _EPS
-        return np.concatenate((gen[: g.N_RODS], torque, raw[:, :3])).tolist()
+        return wrenches.tolist()
 
     def _apply(self, wrenches: list[list[float]]) -> None:
         """Apply :meth:`_wrenches`' output: 12 PyBullet calls."""

@@ -7,9 +7,10 @@ import pybullet as pb
 import pytest
 
 from envs.superball import geometry as g
+from envs.superball.cables import CableNetwork, cable_tension
 from envs.superball.equilibrium import settled_configuration
 from envs.superball.params import HEAVY, NORMAL
-from envs.superball.robot import SuperBallRobot, cable_tension
+from envs.superball.robot import SuperBallRobot
 from envs.superball.state import STATE_DIM
 from envs.superball.world import DEFAULT_PHYSICS_DT, TERRAINS, World
 
@@ -101,6 +102,67 @@ def _rod_jacobian_fd(robot: SuperBallRobot) -> np.ndarray:
                 cols.append(lengths(p, a))
             jac[:, 6 * r + j] = (cols[0] - cols[1]) / (2 * eps)
     return jac
+
+
+def _moving_robot_rows() -> tuple[SuperBallRobot, np.ndarray, np.ndarray]:
+    """A robot in mid-motion, its rod rows (6, 13) and rest lengths (24,) that leave three
+    of its cables slack."""
+    world = World()
+    robot = SuperBallRobot(world)
+    robot.place_on_face(0)
+    robot.set_motor_targets(np.linspace(NORMAL.motor_min_angle, NORMAL.motor_max_angle, 12))
+    world.step_for(0.6)
+    rest = robot.rest_lengths
+    rest[[2, 9, 17]] = robot.cable_lengths()[[2, 9, 17]] + 0.01
+    return robot, robot._read(), rest
+
+
+def test_wrenches_equal_the_48_end_forces():
+    robot, rows, rest = _moving_robot_rows()
+    net = CableNetwork(NORMAL)
+    tension, wrench = net.wrenches(rows, rest, DEFAULT_PHYSICS_DT)
+    nodes = robot.node_positions()
+    centres = rows[:, :3]
+    force, torque = np.zeros((6, 3)), np.zeros((6, 3))
+    node_rod, _ = g.node_to_rod()
+    for c, (a, b) in enumerate(g.CABLES):
+        n = (nodes[b] - nodes[a]) / np.linalg.norm(nodes[b] - nodes[a])
+        for node, f in ((a, tension[c] * n), (b, -tension[c] * n)):
+            r = node_rod[node]
+            force[r] += f
+            torque[r] += np.cross(nodes[node] - centres[r], f)
+    np.testing.assert_allclose(wrench[:6], force, atol=1e-9)
+    np.testing.assert_allclose(wrench[6:12], torque, atol=1e-9)
+    np.testing.assert_array_equal(wrench[12:], centres)
+    assert (tension[[2, 9, 17]] == 0).all() and (np.delete(tension, [2, 9, 17]) > 0).all()
+    robot.world.close()
+
+
+def test_implicit_damping_solves_the_backward_euler_equation():
+    """Against a dense reference: J from finite differences of the cable lengths, M the rods'
+    mass and inertia, (1/c + dt J M^-1 J^T) T_d = dL/dt over the taut cables, then clipped."""
+    robot, rows, rest = _moving_robot_rows()
+    net = CableNetwork(NORMAL)
+    dt = DEFAULT_PHYSICS_DT
+    stacked = net.stacked(rows)
+    d, length, rate = net.cables(stacked)
+    got = net.step_tensions(stacked[6:, :3], d / length[:, None], length, rate, rest, dt)
+
+    jac = _rod_jacobian_fd(robot)
+    taut = length > rest
+    m = np.tile([NORMAL.rod_mass] * 3 + [_inertia_t()] * 3, 6)
+    a_mat = (jac[taut] / m) @ jac[taut].T
+    damp = np.zeros(24)
+    damp[taut] = np.linalg.solve(np.eye(taut.sum()) / NORMAL.cable_damping + dt * a_mat,
+                                 rate[taut])
+    spring = _stiffness() * np.maximum(length - rest, 0)
+    np.testing.assert_allclose(got, spring + np.clip(damp, -spring, spring), atol=1e-5)
+    # as dt -> 0 the step's tension is the cable law at the current rates
+    tiny = net.step_tensions(stacked[6:, :3], d / length[:, None], length, rate, rest, 1e-12)
+    np.testing.assert_allclose(tiny, cable_tension(length, rate, rest, _stiffness(),
+                                                   np.full(24, NORMAL.cable_damping)),
+                               atol=1e-6)
+    robot.world.close()
 
 
 def test_default_step_is_within_spring_stability_limit():
