@@ -1,0 +1,78 @@
+"""A trained model of a run as an agent of the evaluation harness."""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_mdgps.baselines.base import AgentState, SB3Agent
+from sb3_mdgps.zoo.algos import get_algo
+from sb3_mdgps.zoo.config import parse_config
+from sb3_mdgps.zoo.environment import agent_env_kwargs
+from sb3_mdgps.zoo.runs import RunPaths
+
+
+class ZooAgent(SB3Agent):
+    """An SB3 model that sees observations as in training (``VecNormalize``d if it was)."""
+
+    def __init__(
+        self,
+        model: BaseAlgorithm,
+        env_kwargs: Mapping[str, Any] | None = None,
+        obs_normalizer: VecNormalize | None = None,
+    ) -> None:
+        super().__init__(model, env_kwargs)
+        self.obs_normalizer = obs_normalizer
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: AgentState = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, AgentState]:
+        if self.obs_normalizer is not None:
+            # normalize_obs reads the running statistics without updating them
+            observation = self.obs_normalizer.normalize_obs(observation)
+        return super().predict(observation, state, episode_start, deterministic)
+
+
+def load_vecnormalize(path: Path) -> VecNormalize:
+    """VecNormalize statistics saved by SB3, without an env behind them (only for
+    ``normalize_obs``)."""
+    with open(path, "rb") as f:
+        stats = pickle.load(f)
+    if not isinstance(stats, VecNormalize):
+        raise TypeError(f"{path} holds {type(stats).__name__}, not VecNormalize statistics")
+    stats.training = False
+    return stats
+
+
+def load_run_agent(paths: RunPaths, checkpoint: int | None = None) -> ZooAgent:
+    """The final model of a run, or its checkpoint at ``checkpoint`` env steps."""
+    import yaml
+
+    if not paths.config.is_file() or not paths.args.is_file():
+        raise FileNotFoundError(f"{paths.root} is not a run folder (no {paths.config.name})")
+    args = yaml.safe_load(paths.args.read_text())
+    config = parse_config(args["algo"], args["env"], yaml.safe_load(paths.config.read_text()),
+                          str(paths.config))
+    if checkpoint is None:
+        model_path, norm_path = paths.model, paths.vecnormalize
+    else:
+        model_path = paths.checkpoint(checkpoint)
+        norm_path = paths.checkpoint(checkpoint, "vecnormalize_", "pkl")
+    if not model_path.is_file():
+        saved = paths.checkpoints()
+        raise FileNotFoundError(f"no model {model_path}; checkpoints at steps: {saved or 'none'}")
+    model = get_algo(config.algo).cls.load(model_path, device="cpu")
+    normalizer = None
+    if config.normalize is not None and config.normalize.get("norm_obs", True):
+        normalizer = load_vecnormalize(norm_path)
+    return ZooAgent(model, agent_env_kwargs(config), normalizer)

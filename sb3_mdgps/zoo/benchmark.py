@@ -1,0 +1,190 @@
+"""MDGPS against PPO and SAC at equal env-step budgets (``python -m sb3_mdgps.zoo benchmark``).
+
+Every (algorithm, seed) is an ordinary training run of the runner (so its folder is a normal
+run folder) with the same budget and the same harness evaluation every ``eval_freq`` steps.
+The hand-engineered punctuated rolling gait is evaluated on the same trials as the reference
+distance.  Outputs in ``out``: ``benchmark.json`` (the manifest: settings, runs, reference),
+``summary.json`` and ``summary.md`` (tables) and ``learning_curves.png``.
+
+The paper's claim to test (Sec. V): MDGPS needs a few hundred episodes where model-free
+methods need far more.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from threadpoolctl import threadpool_limits
+
+from sb3_mdgps.evaluation import evaluate
+from sb3_mdgps.zoo.config import build_config
+from sb3_mdgps.zoo.curves import AlgoSummary, Curve, markdown_curve_table, markdown_table
+from sb3_mdgps.zoo.plots import plot_learning_curves
+from sb3_mdgps.zoo.train import SUPERBALL_IDS, TrainOptions, eval_scenario, train
+
+MANIFEST = "benchmark.json"
+
+
+@dataclass
+class BenchmarkSpec:
+    """Settings shared by every run of a benchmark (all in env steps / seconds / trials)."""
+
+    env: str = "SuperBall-v0"
+    algos: tuple[str, ...] = ("mdgps", "ppo", "sac")
+    budget: int = 100_000
+    seeds: tuple[int, ...] = (0, 1, 2)
+    eval_freq: int = 10_000
+    eval_trials: int = 3
+    eval_seconds: float = 60.0
+    eval_seed: int = 0
+    scenario: str | None = None
+    variants: dict[str, str] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    conf_dir: str | None = None
+    threads: int = 1
+
+    def check(self) -> None:
+        if not self.algos or not self.seeds:
+            raise ValueError(f"need at least one algo and one seed, got {self.algos}, {self.seeds}")
+        unknown = sorted(set(self.variants) - set(self.algos))
+        if unknown:
+            raise ValueError(f"variants given for algos not benchmarked: {unknown}")
+        for name in ("budget", "eval_freq", "eval_trials", "threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+    def options(self, algo: str, seed: int, log_folder: str | Path) -> TrainOptions:
+        conf = None if self.conf_dir is None else str(Path(self.conf_dir) / f"{algo}.yml")
+        return TrainOptions(
+            algo=algo, env=self.env, conf=conf, variant=self.variants.get(algo),
+            n_timesteps=self.budget, seed=seed, log_folder=str(log_folder),
+            env_kwargs=dict(self.env_kwargs), eval_freq=self.eval_freq,
+            eval_trials=self.eval_trials, eval_seconds=self.eval_seconds,
+            eval_seed=self.eval_seed, eval_scenario=self.scenario, verbose=0,
+        )
+
+
+def reference_distance(spec: BenchmarkSpec) -> dict[str, Any] | None:
+    """The hand-engineered gait on the benchmark's trials (SUPERball only)."""
+    if spec.env not in SUPERBALL_IDS:
+        return None
+    from sb3_mdgps.baselines import PunctuatedRollingAgent
+
+    result = evaluate(
+        PunctuatedRollingAgent(), eval_scenario(spec.env, spec.scenario),
+        n_trials=spec.eval_trials, seconds=spec.eval_seconds, seed=spec.eval_seed,
+        agent_name="hand_engineered", env_id=spec.env,
+    )
+    return {**result.summary(), "distances": result.distances.tolist()}
+
+
+def run_benchmark(
+    spec: BenchmarkSpec, out: str | Path, log_folder: str | Path | None = None,
+    command: str = "",
+) -> dict[str, Any]:
+    """Train every (algo, seed) run, then summarise; returns the summary."""
+    spec.check()
+    out = Path(out)
+    log_folder = Path(log_folder) if log_folder is not None else out / "runs"
+    for algo in spec.algos:  # fail on a bad config now, not after hours of training
+        opts = spec.options(algo, spec.seeds[0], log_folder)
+        opts.check()
+        build_config(opts.algo, opts.env, opts.conf, opts.variant, opts.hyperparams,
+                     opts.env_kwargs, opts.n_timesteps)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest: dict[str, Any] = {
+        "spec": asdict(spec),
+        "command": command,
+        "machine": f"{platform.processor() or platform.machine()}, torch threads {spec.threads}",
+        "runs": {algo: [] for algo in spec.algos},
+    }
+    started = time.perf_counter()
+    with threadpool_limits(limits=spec.threads):
+        threads_before = th.get_num_threads()
+        th.set_num_threads(spec.threads)
+        try:
+            manifest["reference"] = reference_distance(spec)
+            for seed in spec.seeds:
+                for algo in spec.algos:
+                    paths = train(spec.options(algo, seed, log_folder))
+                    manifest["runs"][algo].append(str(paths.root))
+                    manifest["elapsed_s"] = time.perf_counter() - started
+                    (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+        finally:
+            th.set_num_threads(threads_before)
+    return summarize(out)
+
+
+def summarize(
+    out: str | Path,
+    runs: Mapping[str, Sequence[str | Path]] | None = None,
+    reference: float | None = None,
+    seconds: float | None = None,
+) -> dict[str, Any]:
+    """Tables, plot and ``summary.json`` from the manifest in ``out`` (or from ``runs``)."""
+    out = Path(out)
+    manifest: dict[str, Any] = {}
+    if (out / MANIFEST).is_file():
+        manifest = json.loads((out / MANIFEST).read_text())
+    runs = runs if runs is not None else manifest.get("runs")
+    if not runs:
+        raise FileNotFoundError(f"no runs given and no {out / MANIFEST} listing them")
+    spec = manifest.get("spec", {})
+    seconds = seconds if seconds is not None else float(spec.get("eval_seconds", 60.0))
+    if reference is None and manifest.get("reference"):
+        reference = float(manifest["reference"]["mean_distance"])
+    summaries = [
+        AlgoSummary(algo, tuple(Curve.from_run(r, Path(r).name) for r in dirs), reference)
+        for algo, dirs in runs.items()
+        if dirs
+    ]
+    if not summaries:
+        raise ValueError(f"the runs listed for {out} are empty")
+    step = int(spec.get("eval_freq") or max(1, int(max(s.steps.max() for s in summaries)) // 10))
+    top = int(max(s.steps.max() for s in summaries))
+    grid = np.arange(0, top + 1, step, dtype=np.float64)
+    env = spec.get("env", "")
+    title = f"{env}: harness distance vs budget" if env else ""
+    plot_learning_curves(summaries, out / "learning_curves.png", seconds, title)
+    table = markdown_table(summaries, seconds)
+    curve_table = markdown_curve_table(summaries, grid)
+    header = [f"# Benchmark {env}".rstrip(), ""]
+    if manifest.get("command"):
+        header += ["Command:", "", "```bash", manifest["command"], "```", ""]
+    if spec:
+        header += [
+            f"Budget {spec.get('budget'):,} env steps per run, seeds {spec.get('seeds')}, "
+            f"harness evaluation every {spec.get('eval_freq'):,} steps: "
+            f"{spec.get('eval_trials')} trials of {seconds:g} s, seed {spec.get('eval_seed')}, "
+            f"scenario {spec.get('scenario') or 'normal'}; variants {spec.get('variants') or {}}.",
+            "",
+        ]
+    if manifest.get("reference"):
+        ref = manifest["reference"]
+        header += [
+            f"Hand-engineered gait on the same trials: {ref['mean_distance']:.2f} ± "
+            f"{ref['std_distance']:.2f} m.",
+            "",
+        ]
+    if manifest.get("elapsed_s"):
+        header += [f"Whole benchmark: {manifest['elapsed_s']:.0f} s ({manifest.get('machine')}).",
+                   ""]
+    text = "\n".join(header) + "## Summary\n\n" + table + "\n## Learning curves (m)\n\n"
+    text += curve_table + "\n![learning curves](learning_curves.png)\n"
+    (out / "summary.md").write_text(text)
+    summary = {
+        "spec": spec,
+        "reference": manifest.get("reference"),
+        "algos": [s.to_dict() for s in summaries],
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary

@@ -1,0 +1,192 @@
+"""Callbacks of the runner: checkpoints and harness evaluations at update boundaries.
+
+Both act at ``on_rollout_start`` (and at the end of training), i.e. between one update and the
+next data collection: for PPO between rollouts, for SAC between collection chunks, for MDGPS
+between iterations.  A checkpoint taken there is a consistent state to resume from (MDGPS's
+sample loop runs SB3's ``on_step`` inside an iteration, before its controllers are updated),
+and an evaluation there sees the policy the algorithm would act with next.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_mdgps.evaluation import EvalScenario, evaluate
+from sb3_mdgps.zoo.agent import ZooAgent
+from sb3_mdgps.zoo.runs import RunPaths
+
+#: Arrays of ``evaluations.npz``: SB3's EvalCallback names plus the harness's extras.
+EVAL_KEYS = ("timesteps", "results", "ep_lengths", "walltime", "max_tension")
+
+
+class BoundaryCheckpointCallback(BaseCallback):
+    """SB3's checkpoint files (model, replay buffer, VecNormalize) every ``save_freq`` env
+    steps, taken at the first update boundary past each multiple, and at the end.  Only the
+    newest replay buffer is kept."""
+
+    def __init__(self, save_freq: int, paths: RunPaths, save_replay_buffer: bool,
+                 verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if save_freq < 1:
+            raise ValueError(f"save_freq must be >= 1, got {save_freq}")
+        self.save_freq = int(save_freq)
+        self.paths = paths
+        self.save_replay_buffer = bool(save_replay_buffer)
+        self._last_saved = -1
+
+    def _init_callback(self) -> None:
+        self._last_saved = self.num_timesteps
+        self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+
+    def save(self) -> Path:
+        steps = self.num_timesteps
+        model_path = self.paths.checkpoint(steps)
+        self.model.save(model_path)
+        replay_buffer = getattr(self.model, "replay_buffer", None)
+        if self.save_replay_buffer and replay_buffer is not None:
+            self.model.save_replay_buffer(self.paths.checkpoint(steps, "replay_buffer_", "pkl"))
+            # a buffer holds the whole history (hundreds of MB): keep only the newest
+            for old in self.paths.checkpoints():
+                if old != steps:
+                    self.paths.checkpoint(old, "replay_buffer_", "pkl").unlink(missing_ok=True)
+        norm = self.model.get_vec_normalize_env()
+        if norm is not None:
+            norm.save(str(self.paths.checkpoint(steps, "vecnormalize_", "pkl")))
+        self._last_saved = steps
+        self._next = (steps // self.save_freq + 1) * self.save_freq
+        if self.verbose:
+            print(f"checkpoint at {steps} steps: {model_path}")
+        return model_path
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps >= self._next:
+            self.save()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps != self._last_saved:
+            self.save()
+
+
+def load_evaluations(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of an ``evaluations.npz`` (empty arrays if the file does not exist)."""
+    if not path.is_file():
+        return {}
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+def truncate_evaluations(evals: dict[str, np.ndarray], max_steps: int) -> dict[str, np.ndarray]:
+    """Keep the evaluations taken at or before ``max_steps`` (for a resumed run)."""
+    if not evals:
+        return {}
+    keep = evals["timesteps"] <= max_steps
+    return {k: v[keep] for k, v in evals.items()}
+
+
+def save_evaluations(path: Path, evals: dict[str, np.ndarray]) -> None:
+    """Write ``evaluations.npz`` whole or not at all (the file is replaced atomically)."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **evals)
+    os.replace(tmp, path)
+
+
+class HarnessEvalCallback(BaseCallback):
+    """Evaluate the policy on the shared harness every ``eval_freq`` env steps.
+
+    Each evaluation is :func:`sb3_mdgps.evaluation.evaluate` with the same seed, so every
+    point of a learning curve is measured on the same trials.  ``evaluations.npz`` gets
+    ``timesteps``, ``results`` (n, trials) distances along the heading in m, ``ep_lengths``
+    (n, trials) steps, ``walltime`` (n,) seconds of training so far (evaluations excluded)
+    and ``max_tension`` (n, trials) in N.
+
+    :param history: evaluations of an interrupted run to continue (see ``--resume``).
+    """
+
+    def __init__(
+        self,
+        eval_freq: int,
+        path: Path,
+        scenario: EvalScenario,
+        env_kwargs: dict[str, Any],
+        n_trials: int = 5,
+        seconds: float = 60.0,
+        seed: int = 0,
+        history: dict[str, np.ndarray] | None = None,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        if eval_freq < 1:
+            raise ValueError(f"eval_freq must be >= 1, got {eval_freq}")
+        self.eval_freq = int(eval_freq)
+        self.path = Path(path)
+        self.scenario = scenario
+        self.env_kwargs = dict(env_kwargs)
+        self.n_trials, self.seconds, self.seed = int(n_trials), float(seconds), int(seed)
+        self._rows: dict[str, list[Any]] = {k: [] for k in EVAL_KEYS}
+        if history:
+            for key in EVAL_KEYS:
+                self._rows[key] = list(history[key])
+        self._wall_offset = float(self._rows["walltime"][-1]) if self._rows["walltime"] else 0.0
+        self._started = 0.0
+        self._eval_time = 0.0
+
+    @property
+    def last_step(self) -> int:
+        return int(self._rows["timesteps"][-1]) if self._rows["timesteps"] else -1
+
+    def _init_callback(self) -> None:
+        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+
+    def _on_training_start(self) -> None:
+        self._started = time.perf_counter()
+        if self.last_step < self.num_timesteps:
+            self.run_evaluation()  # the starting policy (step 0 of a fresh run)
+
+    def train_seconds(self) -> float:
+        """Training time so far, without the time spent evaluating."""
+        return self._wall_offset + time.perf_counter() - self._started - self._eval_time
+
+    def run_evaluation(self) -> None:
+        t0 = time.perf_counter()
+        wall = self.train_seconds()
+        norm = self.model.get_vec_normalize_env()
+        agent = ZooAgent(self.model, self.env_kwargs, norm)
+        result = evaluate(
+            agent, self.scenario, n_trials=self.n_trials, seconds=self.seconds, seed=self.seed,
+            env_id=self.scenario.env_id,
+        )
+        self._rows["timesteps"].append(self.num_timesteps)
+        self._rows["results"].append(result.distances)
+        self._rows["ep_lengths"].append([len(t.com_path) - 1 for t in result.trials])
+        self._rows["walltime"].append(wall)
+        self._rows["max_tension"].append([t.max_tension for t in result.trials])
+        save_evaluations(self.path, {k: np.asarray(v) for k, v in self._rows.items()})
+        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+        self._eval_time += time.perf_counter() - t0
+        self.logger.record("eval/distance_mean", float(np.mean(result.distances)))
+        self.logger.record("eval/distance_std", float(np.std(result.distances)))
+        if self.verbose:
+            print(
+                f"eval at {self.num_timesteps} steps: distance "
+                f"{np.mean(result.distances):.3f} +- {np.std(result.distances):.3f} m"
+            )
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps >= self._next:
+            self.run_evaluation()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.last_step < self.num_timesteps:
+            self.run_evaluation()

@@ -1,0 +1,203 @@
+"""Command line of the runner: ``python -m sb3_mdgps.zoo {train,evaluate,benchmark,plot}``.
+
+Options follow rl-baselines3-zoo's names (``--algo``, ``--env``, ``-n``, ``-f``,
+``--env-kwargs k:v``, ``--eval-freq``, ``--save-freq``).  ``k:v`` values are read as Python
+literals (``n_steps:256``, ``net_arch:[64,64]``) by a safe parser, or as plain strings
+(``observation_mode:limited``); nothing is ever evaluated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from sb3_mdgps.zoo.config import EXPRESSION_KEYS, ConfigError
+from sb3_mdgps.zoo.literals import LiteralError, parse_key_values
+
+
+def _train_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train one run (or --resume one)")
+    p.add_argument("--algo", required=True, help="mdgps, ppo or sac")
+    p.add_argument("--env", default="SuperBall-v0", help="gymnasium env id")
+    p.add_argument("--conf", "-conf", "--conf-file", dest="conf", default=None,
+                   help="hyperparameter file (default zoo_configs/<algo>.yml)")
+    p.add_argument("--variant", default=None, help="use the entry <env>/<variant> of the file")
+    p.add_argument("-n", "--n-timesteps", type=int, default=None, help="env steps to train")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-f", "--log-folder", default="logs", help="runs go to LOGDIR/<algo>/<env>_<n>")
+    p.add_argument("--env-kwargs", nargs="+", default=None, metavar="K:V")
+    p.add_argument("-params", "--hyperparams", nargs="+", default=None, metavar="K:V",
+                   help="override hyperparameters of the file")
+    p.add_argument("--eval-freq", type=int, default=0,
+                   help="harness evaluation every N env steps (0: none)")
+    p.add_argument("--eval-trials", "--eval-episodes", dest="eval_trials", type=int, default=5)
+    p.add_argument("--eval-seconds", type=float, default=60.0)
+    p.add_argument("--eval-seed", type=int, default=0)
+    p.add_argument("--eval-scenario", default=None, help="Table I preset (default normal)")
+    p.add_argument("--save-freq", type=int, default=0, help="checkpoint every N env steps")
+    p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--verbose", type=int, default=1)
+    p.add_argument("--resume", action="store_true",
+                   help="continue run --exp-id (default: the latest) from its last checkpoint")
+    p.add_argument("--exp-id", type=int, default=0, help="run id for --resume (0: latest)")
+
+
+def _evaluate_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a run's model on the harness")
+    p.add_argument("--algo", required=True)
+    p.add_argument("--env", default="SuperBall-v0")
+    p.add_argument("-f", "--log-folder", default="logs")
+    p.add_argument("--exp-id", type=int, default=0, help="run id (0: latest)")
+    p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEPS",
+                   help="evaluate the checkpoint at STEPS instead of the final model")
+    p.add_argument("--scenario", default=None, help="Table I preset (default normal)")
+    p.add_argument("--n-trials", type=int, default=5)
+    p.add_argument("--seconds", type=float, default=60.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=None, help="write the trials to this JSON file")
+
+
+def _benchmark_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("benchmark", help="MDGPS vs PPO vs SAC at equal env-step budgets")
+    p.add_argument("--env", default="SuperBall-v0")
+    p.add_argument("--algos", nargs="+", default=["mdgps", "ppo", "sac"])
+    p.add_argument("-n", "--budget", type=int, default=100_000, help="env steps per run")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--eval-freq", type=int, default=10_000)
+    p.add_argument("--eval-trials", type=int, default=3)
+    p.add_argument("--eval-seconds", type=float, default=60.0)
+    p.add_argument("--eval-seed", type=int, default=0)
+    p.add_argument("--scenario", default=None)
+    p.add_argument("--variant", nargs="+", default=None, metavar="ALGO:VARIANT",
+                   help="config variant per algo, e.g. mdgps:quick")
+    p.add_argument("--env-kwargs", nargs="+", default=None, metavar="K:V")
+    p.add_argument("--conf-dir", default=None, help="folder of <algo>.yml (default zoo_configs)")
+    p.add_argument("--threads", type=int, default=1, help="torch/BLAS threads (equal for all)")
+    p.add_argument("-f", "--log-folder", default=None, help="runs folder (default OUT/runs)")
+    p.add_argument("--out", type=Path, default=Path("results/benchmark"))
+
+
+def _plot_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plot", help="learning curves and tables of a benchmark or of runs")
+    p.add_argument("--out", type=Path, default=Path("results/benchmark"),
+                   help="benchmark folder (its benchmark.json lists the runs) and output folder")
+    p.add_argument("--runs", nargs="+", default=None, metavar="ALGO:RUN_DIR",
+                   help="plot these run folders instead of the benchmark's")
+    p.add_argument("--reference", type=float, default=None, help="reference distance (m)")
+    p.add_argument("--seconds", type=float, default=None, help="seconds per evaluation trial")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sb3_mdgps.zoo", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True)
+    for add in (_train_parser, _evaluate_parser, _benchmark_parser, _plot_parser):
+        add(sub)
+    return p
+
+
+def _hyperparams(items: list[str] | None) -> dict:
+    """``--hyperparams``: expression keys (policy_kwargs, ...) stay strings for the config
+    parser (so they are saved as written); other values are literals."""
+    raw = {}
+    for item in items or []:
+        key, _, value = item.partition(":")
+        if key in EXPRESSION_KEYS:
+            raw[key] = value
+        else:
+            raw.update(parse_key_values([item], "--hyperparams"))
+    return raw
+
+
+def _pairs(items: list[str] | None, option: str) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition(":")
+        if not sep or not key or not value:
+            raise ConfigError(f"{option} expects NAME:VALUE, got {item!r}")
+        out[key] = value
+    return out
+
+
+def _train(args: argparse.Namespace) -> int:
+    from sb3_mdgps.zoo.train import TrainOptions, resume, train
+
+    if args.resume:
+        paths = resume(args.log_folder, args.algo, args.env, args.exp_id, args.n_timesteps)
+    else:
+        options = TrainOptions(
+            algo=args.algo, env=args.env, conf=args.conf, variant=args.variant,
+            n_timesteps=args.n_timesteps, seed=args.seed, log_folder=args.log_folder,
+            env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+            hyperparams=_hyperparams(args.hyperparams), eval_freq=args.eval_freq,
+            eval_trials=args.eval_trials, eval_seconds=args.eval_seconds,
+            eval_seed=args.eval_seed, eval_scenario=args.eval_scenario,
+            save_freq=args.save_freq, vec_env=args.vec_env, device=args.device,
+            verbose=args.verbose,
+        )
+        paths = train(options)
+    print(f"run folder: {paths.root}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from sb3_mdgps.zoo.evaluate import evaluate_run
+
+    result = evaluate_run(
+        args.log_folder, args.algo, args.env, args.exp_id, args.load_checkpoint, args.scenario,
+        args.n_trials, args.seconds, args.seed, args.out,
+    )
+    for t in result.trials:
+        print(f"trial {t.trial} (face {t.face}): {t.distance:.3f} m in {t.seconds:g} s")
+    print(f"{result.agent} on {result.scenario}: {result.mean_distance:.3f} "
+          f"+- {result.std_distance:.3f} m")
+    return 0
+
+
+def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
+    from sb3_mdgps.zoo.benchmark import BenchmarkSpec, run_benchmark
+
+    spec = BenchmarkSpec(
+        env=args.env, algos=tuple(args.algos), budget=args.budget, seeds=tuple(args.seeds),
+        eval_freq=args.eval_freq, eval_trials=args.eval_trials, eval_seconds=args.eval_seconds,
+        eval_seed=args.eval_seed, scenario=args.scenario,
+        variants=_pairs(args.variant, "--variant"),
+        env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+        conf_dir=args.conf_dir, threads=args.threads,
+    )
+    command = "python -m sb3_mdgps.zoo " + shlex.join(argv)
+    summary = run_benchmark(spec, args.out, args.log_folder, command)
+    print((Path(args.out) / "summary.md").read_text())
+    return 0 if summary else 1
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from sb3_mdgps.zoo.benchmark import summarize
+
+    runs = None
+    if args.runs:
+        runs = {}
+        for algo, run_dir in _pairs(args.runs, "--runs").items():
+            runs.setdefault(algo, []).append(run_dir)
+    summarize(args.out, runs, args.reference, args.seconds)
+    print(f"wrote {args.out / 'learning_curves.png'}, summary.md, summary.json")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser().parse_args(argv)
+    try:
+        if args.command == "train":
+            return _train(args)
+        if args.command == "evaluate":
+            return _evaluate(args)
+        if args.command == "benchmark":
+            return _benchmark(args, argv)
+        return _plot(args)
+    except (ConfigError, LiteralError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,104 @@
+"""Harness evaluations during training and the benchmark, on SuperBall-v0 with tiny budgets."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_mdgps.evaluation import evaluate
+from sb3_mdgps.zoo.agent import load_run_agent
+from sb3_mdgps.zoo.benchmark import BenchmarkSpec, run_benchmark, summarize
+from sb3_mdgps.zoo.callbacks import EVAL_KEYS, load_evaluations
+from sb3_mdgps.zoo.cli import main
+from sb3_mdgps.zoo.runs import find_run
+from sb3_mdgps.zoo.train import TrainOptions, eval_scenario, train
+
+#: Tiny configs: 8-step PPO rollouts, SAC learning from step 8; 0.3-s evaluation trials.
+TINY = {
+    "ppo": {"SuperBall-v0": {"n_timesteps": 16, "n_steps": 8, "batch_size": 8, "n_epochs": 1,
+                             "normalize": True, "policy_kwargs": "dict(net_arch=[8])"}},
+    "sac": {"SuperBall-v0": {"n_timesteps": 16, "learning_starts": 8, "batch_size": 8,
+                             "buffer_size": 100, "policy_kwargs": "dict(net_arch=[8])"}},
+}
+
+
+@pytest.fixture
+def conf_dir(tmp_path):
+    d = tmp_path / "conf"
+    d.mkdir()
+    for algo, data in TINY.items():
+        (d / f"{algo}.yml").write_text(yaml.safe_dump(data))
+    return d
+
+
+def test_evaluations_are_the_harness_on_the_trained_policy(tmp_path, conf_dir):
+    opts = TrainOptions(algo="ppo", conf=str(conf_dir / "ppo.yml"), n_timesteps=16,
+                        log_folder=str(tmp_path), eval_freq=8, eval_trials=2, eval_seconds=0.3,
+                        eval_seed=5, verbose=0)
+    paths = train(opts)
+    evals = load_evaluations(paths.evaluations)
+    assert set(evals) == set(EVAL_KEYS)
+    np.testing.assert_array_equal(evals["timesteps"], [0, 8, 16])
+    assert evals["results"].shape == (3, 2) and (evals["ep_lengths"] == 3).all()
+    assert np.all(np.diff(evals["walltime"]) > 0)
+    assert np.all(evals["max_tension"] > 0)
+    # the last evaluation is what the harness measures for the saved model (same trials;
+    # the saved VecNormalize statistics are those the policy was evaluated with)
+    agent = load_run_agent(paths)
+    assert agent.obs_normalizer is not None
+    again = evaluate(agent, eval_scenario("SuperBall-v0", None), n_trials=2, seconds=0.3, seed=5)
+    np.testing.assert_allclose(again.distances, evals["results"][-1], rtol=0, atol=1e-12)
+
+
+def test_evaluate_subcommand_writes_the_trials(tmp_path, conf_dir, capsys):
+    train(TrainOptions(algo="sac", conf=str(conf_dir / "sac.yml"), n_timesteps=16,
+                       log_folder=str(tmp_path), save_freq=8, verbose=0))
+    out = tmp_path / "eval.json"
+    code = main(["evaluate", "--algo", "sac", "-f", str(tmp_path), "--load-checkpoint", "8",
+                 "--n-trials", "1", "--seconds", "0.2", "--out", str(out)])
+    assert code == 0
+    record = json.loads(out.read_text())
+    assert record["model"] == "checkpoint 8" and len(record["trials"]) == 1
+    assert record["trials"][0]["seconds"] == pytest.approx(0.2)
+    assert "sac/SuperBall-v0_1 on normal" in capsys.readouterr().out
+    code = main(["evaluate", "--algo", "sac", "-f", str(tmp_path), "--load-checkpoint", "9"])
+    assert code == 2
+    assert "checkpoints at steps: [8, 16]" in capsys.readouterr().err
+
+
+def test_benchmark_runs_every_algo_and_seed_and_writes_curves(tmp_path, conf_dir):
+    spec = BenchmarkSpec(algos=("ppo", "sac"), budget=16, seeds=(0, 1), eval_freq=8,
+                         eval_trials=1, eval_seconds=0.3, conf_dir=str(conf_dir))
+    out = tmp_path / "bench"
+    summary = run_benchmark(spec, out, command="test")
+    manifest = json.loads((out / "benchmark.json").read_text())
+    assert {a: len(r) for a, r in manifest["runs"].items()} == {"ppo": 2, "sac": 2}
+    ref = manifest["reference"]
+    assert ref["agent"] == "hand_engineered" and ref["n_trials"] == 1
+    for algo in ("ppo", "sac"):
+        for seed, run in zip((0, 1), manifest["runs"][algo], strict=True):
+            args = yaml.safe_load((find_run(out / "runs", algo, "SuperBall-v0",
+                                            int(run.rsplit("_", 1)[1])).args).read_text())
+            assert args["seed"] == seed and args["n_timesteps"] == 16
+    by_algo = {a["algo"]: a for a in summary["algos"]}
+    assert by_algo["ppo"]["env_steps"] == [16, 16] and by_algo["sac"]["env_steps"] == [16, 16]
+    for f in ("learning_curves.png", "summary.md", "summary.json"):
+        assert (out / f).stat().st_size > 0
+    text = (out / "summary.md").read_text()
+    assert "| ppo | 2 | 16 |" in text and "| sac | 2 | 16 |" in text
+    # plot again from the manifest alone, with a reference every run reaches
+    again = summarize(out, reference=-1e9)
+    assert all(a["steps_to_reference"] == [0, 0] for a in again["algos"])
+
+
+def test_bad_benchmark_settings_fail_before_training(tmp_path, conf_dir):
+    spec = BenchmarkSpec(algos=("ppo", "ddpg"), budget=16, seeds=(0,), conf_dir=str(conf_dir))
+    with pytest.raises(ValueError, match="unknown algo 'ddpg'"):
+        run_benchmark(spec, tmp_path / "b")
+    spec = BenchmarkSpec(algos=("ppo",), variants={"sac": "quick"}, conf_dir=str(conf_dir))
+    with pytest.raises(ValueError, match=r"variants given for algos not benchmarked: \['sac'\]"):
+        run_benchmark(spec, tmp_path / "b")
+    assert not (tmp_path / "b" / "runs").exists()

@@ -1,0 +1,151 @@
+"""Training runs end to end on PointMass-v0: layout, validation before writing, resume."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+import yaml
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.callbacks import BaseCallback
+from torch import nn
+
+from sb3_mdgps.mdgps import MDGPS
+from sb3_mdgps.zoo.cli import main
+from sb3_mdgps.zoo.config import ConfigError
+from sb3_mdgps.zoo.runs import monitor_episodes
+from sb3_mdgps.zoo.train import TrainOptions, resume, train
+
+TINY_PPO = {"n_steps": 64, "batch_size": 32, "n_epochs": 1}
+
+
+class Crash(BaseCallback):
+    """Stops training with an error once ``after`` env steps are done (an interruption)."""
+
+    def __init__(self, after: int) -> None:
+        super().__init__()
+        self.after = after
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.after:
+            raise RuntimeError("simulated interruption")
+        return True
+
+
+class Record(BaseCallback):
+    """Records what the model looks like when (re)training starts."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.start: dict = {}
+
+    def _on_training_start(self) -> None:
+        self.start["num_timesteps"] = self.model.num_timesteps
+        self.start["params"] = [p.detach().clone() for p in self.model.policy.parameters()]
+        buffer = getattr(self.model, "replay_buffer", None)
+        self.start["buffer_size"] = None if buffer is None else buffer.size()
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def _opts(tmp_path, algo="ppo", **kw) -> TrainOptions:
+    kw.setdefault("hyperparams", dict(TINY_PPO) if algo == "ppo" else {})
+    return TrainOptions(algo=algo, env="PointMass-v0", log_folder=str(tmp_path), verbose=0, **kw)
+
+
+def test_fresh_run_has_the_zoo_layout(tmp_path):
+    paths = train(_opts(tmp_path, n_timesteps=256, save_freq=128, seed=3,
+                        hyperparams={**TINY_PPO, "policy_kwargs": "dict(net_arch=[16])"}))
+    assert paths.root == tmp_path / "ppo" / "PointMass-v0_1"
+    for f in ("PointMass-v0.zip", "0.monitor.csv", "rl_model_128_steps.zip",
+              "rl_model_256_steps.zip", "PointMass-v0/config.yml", "PointMass-v0/args.yml"):
+        assert (paths.root / f).is_file(), f
+    assert list(paths.tensorboard.glob("events.out.tfevents.*"))
+    config = yaml.safe_load(paths.config.read_text())
+    assert config["policy_kwargs"] == "dict(net_arch=[16])"  # saved as written
+    assert config["n_timesteps"] == 256 and config["n_steps"] == 64
+    args = yaml.safe_load(paths.args.read_text())
+    assert TrainOptions(**args) == _opts(tmp_path, n_timesteps=256, save_freq=128, seed=3,
+                                         hyperparams={**TINY_PPO,
+                                                      "policy_kwargs": "dict(net_arch=[16])"})
+    model = PPO.load(paths.model)
+    assert model.num_timesteps == 256 and model.n_steps == 64
+    assert model.policy.mlp_extractor.policy_net[0].out_features == 16
+    # PointMass episodes are 100 steps: two finished in 256 steps
+    assert list(monitor_episodes(paths)["l"]) == [100, 100]
+    assert train(_opts(tmp_path, n_timesteps=64)).root.name == "PointMass-v0_2"
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"hyperparams": {"n_stepz": 3}}, "unknown hyperparameters"),
+        ({"hyperparams": {"n_steps": -4}}, "ppo rejects the config"),
+        ({"env_kwargs": {"mass": -1.0}}, "mass must be > 0"),
+        ({"eval_freq": 10, "eval_scenario": "hilly"}, "eval scenarios are SuperBall-v0 presets"),
+        ({"save_freq": -1}, "save_freq must be an integer >= 0"),
+    ],
+)
+def test_bad_config_or_options_write_nothing(tmp_path, kw, message):
+    kw.setdefault("hyperparams", dict(TINY_PPO))
+    with pytest.raises(ConfigError, match=message):
+        train(_opts(tmp_path / "logs", n_timesteps=64, **kw))
+    assert not (tmp_path / "logs").exists()
+
+
+def test_cli_reports_bad_values_and_exit_code(tmp_path, capsys):
+    code = main(["train", "--algo", "ppo", "--env", "PointMass-v0", "-f", str(tmp_path / "l"),
+                 "-n", "64", "--hyperparams", "gamma:__import__('os')"])
+    assert code == 2
+    assert "only dict(key=value, ...) calls are allowed" in capsys.readouterr().err
+    assert not (tmp_path / "l").exists()
+
+
+def test_sac_resume_continues_from_the_last_checkpoint_with_its_replay_buffer(tmp_path):
+    opts = _opts(tmp_path, "sac", n_timesteps=300, save_freq=100,
+                 hyperparams={"learning_starts": 50, "batch_size": 32,
+                              "policy_kwargs": "dict(net_arch=[16])"})
+    with pytest.raises(RuntimeError, match="simulated interruption"):
+        train(opts, extra_callbacks=[Crash(after=250)])
+    run = tmp_path / "sac" / "PointMass-v0_1"
+    assert not (run / "PointMass-v0.zip").exists()
+    assert sorted(p.name for p in run.glob("rl_model_*")) == [
+        "rl_model_100_steps.zip", "rl_model_200_steps.zip", "rl_model_replay_buffer_200_steps.pkl"
+    ]
+    record = Record()
+    paths = resume(tmp_path, "sac", "PointMass-v0", extra_callbacks=[record])
+    assert paths.root == run
+    assert record.start["num_timesteps"] == 200
+    assert record.start["buffer_size"] == 200  # the buffer came back with the model
+    saved = SAC.load(run / "rl_model_200_steps.zip")
+    for p, q in zip(record.start["params"], saved.policy.parameters(), strict=True):
+        assert th.equal(p, q)
+    final = SAC.load(paths.model)
+    assert final.num_timesteps == 300
+    # the monitor file was appended to: three 100-step episodes in 300 steps all told
+    assert list(monitor_episodes(paths)["l"]) == [100, 100, 100]
+    with pytest.raises(ConfigError, match="is complete"):
+        resume(tmp_path, "sac", "PointMass-v0")
+
+
+def test_mdgps_config_reaches_the_model_and_resume_keeps_its_iterations(tmp_path):
+    hyper = {"n_samples": 2, "segment_steps": 10, "policy_train_steps": 20,
+             "policy_kwargs": "dict(net_arch=[8], activation_fn=nn.Tanh)"}
+    per_iter = 4 * 2 * 10  # PointMass-v0: 4 conditions
+    opts = _opts(tmp_path, "mdgps", n_timesteps=3 * per_iter, save_freq=per_iter,
+                 hyperparams=hyper)
+    with pytest.raises(RuntimeError, match="simulated interruption"):
+        train(opts, extra_callbacks=[Crash(after=per_iter + 5)])
+    run = tmp_path / "mdgps" / "PointMass-v0_1"
+    assert [p.name for p in run.glob("rl_model_*")] == [f"rl_model_{per_iter}_steps.zip"]
+    record = Record()
+    resume(tmp_path, "mdgps", "PointMass-v0", extra_callbacks=[record])
+    assert record.start["num_timesteps"] == per_iter
+    model = MDGPS.load(run / "PointMass-v0.zip")
+    assert model.iteration == 3 and model.num_timesteps == 3 * per_iter
+    assert model.n_samples == 2 and model.segment_steps == 10
+    layers = list(model.policy.modules())
+    assert any(isinstance(m, nn.Tanh) for m in layers)
+    assert [m.out_features for m in layers if isinstance(m, nn.Linear)] == [8, 2]
+    assert np.isfinite(model.policy.action_var.numpy()).all()

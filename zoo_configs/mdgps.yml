@@ -1,0 +1,60 @@
+# MDGPS (sb3_mdgps.MDGPS) hyperparameters in rl-baselines3-zoo's format.
+# Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
+# MDGPS samples through the gymnasium env itself: n_envs must be 1 and normalize false
+# (the global policy normalises its own inputs, frozen after the first S-step).
+
+default:
+  policy: MlpPolicy
+  n_timesteps: !!float 1e5
+
+# The paper's SUPERball schedule (Sec. V, and its code's 2-segment configuration): 6 ring
+# faces x 2 sequential 5-s segments (T = 50 steps of 0.1 s), 15 samples per condition and
+# iteration, KL step 1.0, on-policy sampling from iteration 1, global policy 3 x 64 ReLU.
+# Segment 2 starts after 5 iterations, so 35 iterations sample
+# 5 x (6 x 15 x 50) + 30 x (6 x 15 x 100) = 292,500 env steps.
+SuperBall-v0:
+  n_timesteps: 292500
+  n_samples: 15
+  segment_steps: 50
+  n_segments: 2
+  segment_delay: 5
+  on_policy_from: 1
+  init_var: 1.0
+  base_kl_step: 1.0
+  min_step_mult: 0.1
+  max_step_mult: 10.0
+  noise_smoothing: 2.0
+  policy_train_steps: 5000
+  batch_size: 25
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(net_arch=[64, 64, 64], activation_fn=nn.ReLU)"
+  env_kwargs:
+    observation_mode: full
+
+# Limited observation (12 end-cap accelerometers, Table I column 2): the global policy is
+# the same network on the 12-D input; the local controllers still act on the full state.
+SuperBall-v0/limited:
+  env_kwargs:
+    observation_mode: limited
+
+# The global policy on the 96-D state itself (no sensor model).
+SuperBall-v0/state:
+  env_kwargs:
+    observation_mode: state
+
+# Small budget for quick runs on a laptop: 1 segment, 5 samples per face (1,500 steps an
+# iteration), shorter S-steps.
+SuperBall-v0/quick:
+  n_timesteps: 15000
+  n_samples: 5
+  n_segments: 1
+  policy_train_steps: 1000
+
+# The toy point mass: exact LQR solution known (envs/point_mass.py).
+PointMass-v0:
+  n_timesteps: 2400
+  n_samples: 3
+  segment_steps: 20
+  n_segments: 1
+  policy_train_steps: 200
+  policy_kwargs: "dict(net_arch=[32, 32], activation_fn=nn.Tanh)"

@@ -1,0 +1,50 @@
+# PPO (stable-baselines3) hyperparameters in rl-baselines3-zoo's format.
+# Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
+
+default:
+  policy: MlpPolicy
+  n_timesteps: !!float 1e6
+
+# SuperBall-v0: 12 motor targets in [-1, 1], reward = metres rolled per 0.1-s step (about
+# 0.01), 600-step episodes.  Starting point of the continuous-control zoo settings with
+# normalised observations and rewards, the paper's 3 x 64 network for the actor, and a low
+# initial action std (log std -1): with std 1 around 0 the 12 cables mostly cancel out.
+SuperBall-v0:
+  n_timesteps: !!float 1e6
+  n_envs: 4
+  normalize: "dict(norm_obs=True, norm_reward=True, gamma=0.99)"
+  n_steps: 512
+  batch_size: 128
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64, 64], vf=[64, 64, 64]), activation_fn=nn.ReLU)"
+  env_kwargs:
+    observation_mode: full
+
+SuperBall-v0/limited:
+  env_kwargs:
+    observation_mode: limited
+
+SuperBall-v0/state:
+  env_kwargs:
+    observation_mode: state
+
+# Small budgets (a few thousand steps, as in the committed benchmark): one env and short
+# rollouts, so that PPO updates within the budget instead of overshooting it.
+SuperBall-v0/quick:
+  n_timesteps: 15000
+  n_envs: 1
+  n_steps: 500
+  batch_size: 100
+
+PointMass-v0:
+  n_timesteps: 2048
+  n_steps: 256
+  batch_size: 64
+  n_epochs: 4
+  policy_kwargs: "dict(net_arch=[32, 32], activation_fn=nn.Tanh)"
