@@ -26,6 +26,7 @@ STANDARD_GRAVITY = 9.81  # m/s^2 (NTRT uses 9.81)
 #: margin.  tests/envs/test_physics.py checks the margin, that a resting robot stays at rest
 #: and that halving the step moves a fixed cable sequence's result by < 5 % (about 2.5 %).
 DEFAULT_PHYSICS_DT = 0.01
+MAX_PHYSICS_DT = 0.015  # s, just under the springs' explicit limit (16 ms for the normal robot)
 HILL_HEIGHT = 0.1  # m, peak to trough (paper, Table I "hilly": 0.1 m hills)
 HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper gives none)
 HILL_GRID = 0.2  # m, heightfield cell size (10 cells a wavelength: facets within 3 mm)
@@ -74,7 +75,8 @@ class World:
     ----------
     terrain: ``"flat"``, ``"hilly"``, ``"uphill"`` or ``"downhill"``.
     gravity_scale: multiple of standard gravity (Table I uses 0.1, 0.5, 2).
-    physics_dt: physics step in s.
+    physics_dt: physics step in s (default :data:`DEFAULT_PHYSICS_DT`, at most
+        :data:`MAX_PHYSICS_DT`).
     gui: open PyBullet's GUI instead of a headless (DIRECT) client.
     """
 
@@ -89,8 +91,10 @@ class World:
             raise ValueError(f"terrain must be one of {TERRAINS}, got {terrain!r}")
         if not (np.isfinite(gravity_scale) and gravity_scale >= 0.0):
             raise ValueError(f"gravity_scale must be finite and >= 0, got {gravity_scale!r}")
-        if not (np.isfinite(physics_dt) and 0.0 < physics_dt <= 0.02):
-            raise ValueError(f"physics_dt must be in (0, 0.02] s, got {physics_dt!r}")
+        if not (np.isfinite(physics_dt) and 0.0 < physics_dt <= MAX_PHYSICS_DT):
+            raise ValueError(
+                f"physics_dt must be in (0, {MAX_PHYSICS_DT}] s (stiff cables), got {physics_dt!r}"
+            )
         self.terrain = terrain
         self.gravity_scale = float(gravity_scale)
         self.physics_dt = float(physics_dt)

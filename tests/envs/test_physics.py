@@ -581,6 +581,8 @@ def test_bad_input_is_rejected_with_the_value():
         World("icy")
     with pytest.raises(ValueError, match="-1"):
         World(gravity_scale=-1)
+    with pytest.raises(ValueError, match="0.05"):
+        World(physics_dt=0.05)
     world = World()
     robot = SuperBallRobot(world)
     with pytest.raises(ValueError, match=r"\(3,\)"):
