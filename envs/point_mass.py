@@ -38,9 +38,10 @@ class PointMassEnv(gym.Env):
     :param max_action: bound of the action box (N); the dynamics themselves are linear in any
         force, the box only states the range a controller is expected to use.
     :param max_episode_steps: episode length (steps) after which ``truncated`` is set.
+    :param render_mode: None or ``"rgb_array"`` (a top view of the square [-2, 2]^2 m).
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -54,7 +55,11 @@ class PointMassEnv(gym.Env):
         obs_noise: float = 0.01,
         max_action: float = 10.0,
         max_episode_steps: int = 100,
+        render_mode: str | None = None,
     ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
         starts = np.asarray(starts, dtype=np.float64)
         if starts.ndim != 2 or starts.shape[1] != 2 or len(starts) == 0:
             raise ValueError(f"starts must have shape (C, 2) with C >= 1, got {starts.shape}")
@@ -136,6 +141,22 @@ class PointMassEnv(gym.Env):
         self._t += 1
         truncated = self._t >= self.max_episode_steps
         return self._obs(), -float(cost), False, truncated, self._info()
+
+    def render(self) -> np.ndarray | None:
+        """A 64 x 64 top view: the mass as a white square, the target (origin) in red."""
+        if self.render_mode != "rgb_array":
+            return None
+        img = np.zeros((64, 64, 3), dtype=np.uint8)
+
+        def pixel(p: np.ndarray) -> tuple[int, int]:
+            col, row = np.clip(((p * [1.0, -1.0]) + 2.0) / 4.0 * 63, 0, 63).astype(int)
+            return row, col
+
+        r, c = pixel(np.zeros(2))
+        img[r, c] = (255, 0, 0)
+        r, c = pixel(self._x[:2])
+        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = 255
+        return img
 
     def snapshot(self) -> np.ndarray:
         """The simulator state (here just x: the dynamics are deterministic)."""

@@ -111,3 +111,14 @@ def test_bad_condition_and_snapshot_are_named() -> None:
         env.reset(options={"condition": 4})
     with pytest.raises(ValueError, match="snapshot"):
         env.reset(options={"snapshot": "nope"})
+
+
+def test_render_rgb_array_shows_the_mass() -> None:
+    env = PointMassEnv(render_mode="rgb_array")
+    env.reset(options={"condition": 0})  # at (1, 0): right of centre
+    img = env.render()
+    assert img.shape == (64, 64, 3) and img.dtype == np.uint8
+    rows, cols = np.nonzero(img.sum(axis=2) == 3 * 255)
+    assert 46 <= cols.mean() <= 49 and 30 <= rows.mean() <= 33
+    with pytest.raises(ValueError, match="render_mode"):
+        PointMassEnv(render_mode="human")
