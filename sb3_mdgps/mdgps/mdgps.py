@@ -44,6 +44,19 @@ Key = tuple[int, int]  # (condition, segment)
 NEW_MULT_BOUNDS = (0.1, 5.0)
 
 
+def next_step_mult(
+    step_mult: float, predicted: float, actual: float, bounds: tuple[float, float]
+) -> float:
+    """Classic step rule: fit a quadratic to the improvement predicted by the local model and
+    the one measured, and move the step multiplier towards its optimum,
+    new = predicted / (2 max(1e-4, predicted - actual)), clipped to [0.1, 5] per iteration
+    and the result to ``bounds``.  Actual = predicted keeps growing the step; a worse cost
+    than before (actual < 0) shrinks it."""
+    new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
+    new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
+    return float(np.clip(step_mult * new_mult, *bounds))
+
+
 def _is_policy_spec(policy: Any, aliases: dict[str, type[BasePolicy]]) -> bool:
     if isinstance(policy, str):
         return policy in aliases
@@ -506,12 +519,11 @@ class MDGPS(BaseAlgorithm):
         prev_laplace = local_ops.expected_cost(prev["pol_lin"], prev["dynamics"], prev["cost"])
         prev_predicted = local_ops.expected_cost(prev["controller"], prev["dynamics"], prev["cost"])
         cur_laplace = local_ops.expected_cost(cur_lin, cur["dynamics"], cur["cost"])
-        predicted = prev_laplace - prev_predicted
-        actual = prev_laplace - cur_laplace
-        new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
-        new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
-        state["step_mult"][c, seg] = float(
-            np.clip(state["step_mult"][c, seg] * new_mult, self.min_step_mult, self.max_step_mult)
+        state["step_mult"][c, seg] = next_step_mult(
+            float(state["step_mult"][c, seg]),
+            predicted=prev_laplace - prev_predicted,
+            actual=prev_laplace - cur_laplace,
+            bounds=(self.min_step_mult, self.max_step_mult),
         )
 
     def _s_step(

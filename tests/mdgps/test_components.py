@@ -1,0 +1,86 @@
+"""Building blocks of MDGPS: policy linearisation, the S-step loss and weights, the step rule."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_mdgps.mdgps.linearize import linearize_policy
+from sb3_mdgps.mdgps.policies import MDGPSPolicy
+from sb3_mdgps.mdgps.supervised import normalise_weights, precision_loss, train_global_policy
+
+
+def test_linearisation_recovers_a_linear_policy() -> None:
+    rng = np.random.default_rng(0)
+    N, T, dX, dU = 6, 5, 4, 2
+    K, k = rng.normal(size=(dU, dX)), rng.normal(size=dU)
+    X = rng.normal(size=(N, T, dX)) + np.arange(T)[None, :, None]  # moves over time
+    U = X @ K.T + k
+    var = np.array([0.1, 0.2])
+    lin = linearize_policy(X, U, var)
+    np.testing.assert_allclose(lin.K, np.broadcast_to(K, (T, dU, dX)), atol=1e-4)
+    np.testing.assert_allclose(lin.k, np.broadcast_to(k, (T, dU)), atol=1e-3)
+    # A deterministic function leaves only the network's own variance.
+    np.testing.assert_allclose(lin.cov, np.broadcast_to(np.diag(var), (T, dU, dU)), atol=1e-4)
+
+
+def test_linearisation_with_fewer_samples_than_dimensions_is_defined() -> None:
+    rng = np.random.default_rng(1)
+    X, U = rng.normal(size=(2, 10, 30)), rng.normal(size=(2, 10, 3))
+    lin = linearize_policy(X, U, np.ones(3))
+    assert np.all(np.isfinite(lin.K)) and np.all(np.linalg.eigvalsh(lin.cov) > 0)
+
+
+def test_precision_loss_is_the_weighted_mahalanobis_distance() -> None:
+    pred = th.tensor([[1.0, 0.0], [0.0, 2.0]])
+    target = th.zeros(2, 2)
+    prec = th.stack([th.eye(2) * 4.0, th.tensor([[1.0, 0.5], [0.5, 1.0]])])
+    w = th.tensor([1.0, 3.0])
+    # 1/2 mean(w d^T P d) = 1/2 * (1 * 4 + 3 * 4) / 2
+    assert float(precision_loss(pred, target, prec, w)) == pytest.approx(4.0)
+
+
+def test_weights_normalised_and_capped() -> None:
+    w = normalise_weights(np.array([1.0, 1.0, 1.0, 100.0]))
+    assert w[0] == pytest.approx(4 / 103) and w[3] == pytest.approx(2 * np.median(w))
+    with pytest.raises(ValueError, match="weights"):
+        normalise_weights(np.array([-1.0, 1.0]))
+
+
+def test_s_step_fits_precise_targets_first_and_freezes_normaliser() -> None:
+    env = gym.make("PointMass-v0")
+    th.manual_seed(0)
+    policy = MDGPSPolicy(env.observation_space, env.action_space, lambda _: 3e-3)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(400, 4)).astype(np.float32) * [1, 2, 3, 4]
+    target = obs[:, :2] * 2.0 - obs[:, 2:] * 0.5  # a linear target
+    prec = np.broadcast_to(np.diag([100.0, 1.0]), (400, 2, 2))
+    loss = train_global_policy(policy, obs, target, prec, np.ones(400), 800, 32, rng)
+    err = policy.mean_actions_numpy(obs) - target
+    rms = np.sqrt(np.mean(err**2, axis=0))
+    assert rms[0] < rms[1] and rms[0] < 0.1  # the precise dimension is fitted better
+    assert loss == pytest.approx(0.5 * np.mean(100 * err[:, 0] ** 2 + err[:, 1] ** 2), rel=1e-3)
+    np.testing.assert_allclose(policy.obs_std.numpy(), obs.std(axis=0), rtol=1e-5)
+    np.testing.assert_allclose(policy.action_var.numpy(), [0.01, 1.0])  # 1 / mean precision
+    mean_before = policy.obs_mean.clone()
+    train_global_policy(policy, obs + 10, target, prec, np.ones(400), 1, 32, rng)
+    th.testing.assert_close(policy.obs_mean, mean_before)  # frozen after the first S-step
+
+
+@pytest.mark.parametrize(
+    ("predicted", "actual", "expected"),
+    [
+        (1.0, 0.5, 1.0),  # half the predicted gain: quadratic optimum at the current step
+        (1.0, 0.75, 2.0),  # 3/4 of it: 1 / (2 * 0.25) doubles the step
+        (1.0, 1.0, 5.0),  # as predicted: grow by the maximum factor 5
+        (1.0, -3.0, 0.125),  # worse than before: 1 / (2 * 4)
+        (1.0, -100.0, 0.1),  # much worse: shrink by the maximum factor 10
+    ],
+)
+def test_step_rule(predicted: float, actual: float, expected: float) -> None:
+    from sb3_mdgps.mdgps.mdgps import next_step_mult
+
+    assert next_step_mult(1.0, predicted, actual, (0.01, 10.0)) == pytest.approx(expected)
+    assert next_step_mult(4.0, 1.0, 1.0, (0.01, 10.0)) == 10.0  # clipped to the bounds
