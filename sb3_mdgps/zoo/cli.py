@@ -201,3 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, LiteralError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted; continue a run from its last checkpoint with train --resume",
+              file=sys.stderr)
+        return 130

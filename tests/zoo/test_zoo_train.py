@@ -103,28 +103,30 @@ def test_cli_reports_bad_values_and_exit_code(tmp_path, capsys):
 
 
 def test_sac_resume_continues_from_the_last_checkpoint_with_its_replay_buffer(tmp_path):
-    opts = _opts(tmp_path, "sac", n_timesteps=300, save_freq=100,
+    opts = _opts(tmp_path, "sac", n_timesteps=240, save_freq=80,
+                 env_kwargs={"max_episode_steps": 40},
                  hyperparams={"learning_starts": 50, "batch_size": 32,
                               "policy_kwargs": "dict(net_arch=[16])"})
     with pytest.raises(RuntimeError, match="simulated interruption"):
-        train(opts, extra_callbacks=[Crash(after=250)])
+        train(opts, extra_callbacks=[Crash(after=200)])
     run = tmp_path / "sac" / "PointMass-v0_1"
     assert not (run / "PointMass-v0.zip").exists()
     assert sorted(p.name for p in run.glob("rl_model_*")) == [
-        "rl_model_100_steps.zip", "rl_model_200_steps.zip", "rl_model_replay_buffer_200_steps.pkl"
+        "rl_model_160_steps.zip", "rl_model_80_steps.zip", "rl_model_replay_buffer_160_steps.pkl"
     ]
     record = Record()
     paths = resume(tmp_path, "sac", "PointMass-v0", extra_callbacks=[record])
     assert paths.root == run
-    assert record.start["num_timesteps"] == 200
-    assert record.start["buffer_size"] == 200  # the buffer came back with the model
-    saved = SAC.load(run / "rl_model_200_steps.zip")
+    assert record.start["num_timesteps"] == 160
+    assert record.start["buffer_size"] == 160  # the buffer came back with the model
+    saved = SAC.load(run / "rl_model_160_steps.zip")
     for p, q in zip(record.start["params"], saved.policy.parameters(), strict=True):
         assert th.equal(p, q)
     final = SAC.load(paths.model)
-    assert final.num_timesteps == 300
-    # the monitor file was appended to: three 100-step episodes in 300 steps all told
-    assert list(monitor_episodes(paths)["l"]) == [100, 100, 100]
+    assert final.num_timesteps == 240
+    # the monitor file was appended to: five 40-step episodes before the interruption at
+    # 200 steps, two more from the restart at 160
+    assert list(monitor_episodes(paths)["l"]) == [40] * 7
     with pytest.raises(ConfigError, match="is complete"):
         resume(tmp_path, "sac", "PointMass-v0")
 
