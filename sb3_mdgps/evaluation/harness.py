@@ -27,6 +27,9 @@ from sb3_mdgps.evaluation.results import EvalResult, TrialResult
 DEFAULT_ENV_ID = "SuperBall-v0"
 #: The heading: +x of the world (the env places each face so that it rolls along +x).
 HEADING = np.array([1.0, 0.0])
+#: m/s, a centre-of-mass speed no rolling SUPERball reaches (the paper's best policy averages
+#: 0.55 m/s downhill); faster means the simulation blew up and the trial is marked diverged.
+MAX_COM_SPEED = 5.0
 
 
 @dataclass(frozen=True)
@@ -204,6 +207,7 @@ def run_trial(
     finally:
         env.close()
     disp = run.com_path[-1, :2] - run.com_path[0, :2]
+    speeds = np.linalg.norm(np.diff(run.com_path, axis=0), axis=1) / dt
     return TrialResult(
         agent=agent_name or type(agent).__name__,
         scenario=scen.name,
@@ -215,6 +219,7 @@ def run_trial(
         straight_distance=float(np.linalg.norm(disp)),
         max_tension=run.max_tension,
         com_path=run.com_path,
+        diverged=bool(speeds.size and speeds.max() > MAX_COM_SPEED),
     )
 
 

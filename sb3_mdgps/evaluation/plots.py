@@ -38,15 +38,17 @@ def plot_com_paths(table: Table, path: str | Path, scenario: str = "normal") -> 
 
 
 def plot_table_bars(table: Table, path: str | Path) -> Path:
-    """Table I as a grouped bar chart: one group per scenario, one bar (+- std) per agent."""
+    """Table I as a grouped bar chart: one group per scenario, one bar (+- std) per agent
+    (none for skipped cells and cells with a diverged trial)."""
     n_agents = len(table.agents)
     x = np.arange(len(table.scenarios))
     width = 0.8 / max(n_agents, 1)
     fig, ax = plt.subplots(figsize=(max(8.0, 1.2 * len(table.scenarios)), 4.5))
     for i, agent in enumerate(table.agents):
         cells = [table.cells.get((agent, s)) for s in table.scenarios]
-        means = [np.nan if c is None else c.mean_distance for c in cells]
-        stds = [0.0 if c is None else c.std_distance for c in cells]
+        shown = [c if c is not None and not c.n_diverged else None for c in cells]
+        means = [np.nan if c is None else c.mean_distance for c in shown]
+        stds = [0.0 if c is None else c.std_distance for c in shown]
         ax.bar(x + (i - (n_agents - 1) / 2) * width, means, width, yerr=stds, label=agent)
     ax.set_xticks(x, [PAPER_ROWS.get(s, s) for s in table.scenarios], rotation=30, ha="right")
     ax.set_ylabel(f"distance along heading in {table.config.get('seconds', '?')} s (m)")

@@ -15,7 +15,9 @@ class TrialResult:
     Distances are those of the centre of mass between the first and the last observation:
     ``distance`` along the heading (+x of the world, the paper's rolling direction) and
     ``straight_distance`` the horizontal straight-line displacement. ``com_path`` (n + 1, 3)
-    holds the centre of mass at reset and after each of the n control steps.
+    holds the centre of mass at reset and after each of the n control steps. ``diverged``
+    marks a trial whose centre of mass moved faster than any rolling robot can (a simulation
+    blow-up): its distance means nothing.
     """
 
     agent: str
@@ -28,6 +30,7 @@ class TrialResult:
     straight_distance: float
     max_tension: float
     com_path: np.ndarray = field(repr=False)
+    diverged: bool = False
 
     def to_dict(self, with_path: bool = False) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -40,6 +43,7 @@ class TrialResult:
             "distance": self.distance,
             "straight_distance": self.straight_distance,
             "max_tension": self.max_tension,
+            "diverged": self.diverged,
         }
         if with_path:
             out["com_path"] = np.asarray(self.com_path).tolist()
@@ -84,6 +88,10 @@ class EvalResult:
     def max_tension(self) -> float:
         return float(self._values("max_tension").max())
 
+    @property
+    def n_diverged(self) -> int:
+        return sum(t.diverged for t in self.trials)
+
     def summary(self) -> dict[str, Any]:
         return {
             "agent": self.agent,
@@ -93,4 +101,5 @@ class EvalResult:
             "std_distance": self.std_distance,
             "mean_straight_distance": float(self.straight_distances.mean()),
             "max_tension": self.max_tension,
+            "n_diverged": self.n_diverged,
         }

@@ -56,6 +56,14 @@ def _run_job(job: Job) -> TrialResult:
     )
 
 
+def _cell_text(cell: EvalResult | None) -> str:
+    if cell is None:
+        return "n/a"
+    if cell.n_diverged:  # a blown-up simulation has no meaningful distance
+        return f"diverged ({cell.n_diverged}/{len(cell.trials)} trials)"
+    return f"{cell.mean_distance:.2f} ± {cell.std_distance:.2f}"
+
+
 @dataclass
 class Table:
     """Results of agents x scenarios; a missing cell is a scenario the agent skips."""
@@ -95,18 +103,15 @@ class Table:
         return out
 
     def to_markdown(self, paper: bool = False) -> str:
-        """Scenarios as rows, agents as columns: "mean ± std" metres (paper's figure beside)."""
+        """Scenarios as rows, agents as columns: "mean ± std" metres (paper's figure beside);
+        a cell with a diverged trial says so instead."""
         head = "| scenario | " + " | ".join(self.agents) + " |"
         lines = [head, "|---|" + "---:|" * len(self.agents)]
         for scenario in self.scenarios:
             cells = []
             for agent in self.agents:
                 cell = self.cells.get((agent, scenario))
-                text = (
-                    "n/a"
-                    if cell is None
-                    else f"{cell.mean_distance:.2f} ± {cell.std_distance:.2f}"
-                )
+                text = _cell_text(cell)
                 ref = paper_value(agent, scenario) if paper else None
                 if ref is not None:
                     text += f" (paper {ref[0]:.2f} ± {ref[1]:.2f})"

@@ -97,6 +97,18 @@ def test_plots_are_written(table, tmp_path):
         plot_com_paths(table, tmp_path / "none.png", scenario="uphill")
 
 
+def test_blown_up_trials_are_flagged_not_averaged(tmp_path):
+    boom = EvalScenario("boom", {"blowup_step": 5}, ROLLER)
+    scenarios = [EvalScenario("normal", {}, ROLLER), boom]
+    table = run_table(SPECS[:1], scenarios, n_trials=2, seconds=1.0, workers=1, progress=False)
+    assert table.cells[("hand_engineered", "boom")].n_diverged == 2
+    assert table.cells[("hand_engineered", "normal")].n_diverged == 0
+    md = table.to_markdown()
+    assert "| boom | diverged (2/2 trials) |" in md and "-99" not in md
+    assert json.loads(table.to_json())["cells"][1]["n_diverged"] == 2
+    plot_table_bars(table, tmp_path / "bars.png")
+
+
 def test_bad_table_requests_are_named(tmp_path):
     with pytest.raises(ValueError, match="unique"):
         run_table([SPECS[0], SPECS[0]], SCENARIOS, n_trials=1, seconds=0.5, progress=False)
