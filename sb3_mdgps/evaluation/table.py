@@ -29,16 +29,14 @@ from sb3_mdgps.evaluation.results import EvalResult, TrialResult
 
 @dataclass(frozen=True)
 class Job:
+    """One trial of the table, as a worker process receives it (picklable)."""
+
     spec: AgentSpec
     scenario: str | EvalScenario
     trial: int
     seconds: float
     seed: int
     env_id: str
-
-    @property
-    def scenario_name(self) -> str:
-        return self.scenario if isinstance(self.scenario, str) else self.scenario.name
 
 
 def _run_job(job: Job) -> TrialResult:
