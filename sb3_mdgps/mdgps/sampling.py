@@ -94,9 +94,14 @@ def run_segment(
 
 def restore_end_state(env: gym.Env, x_end: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
     """Start a new episode at the current simulator state (snapshot, then reset to it) and
-    check the restored full state equals ``x_end``."""
+    check the restored full state equals ``x_end``.  The snapshot is released afterwards
+    through the env's optional ``discard_snapshot(s)``, so long runs do not accumulate them."""
     raw = env.unwrapped
-    obs, info = env.reset(options={"snapshot": raw.snapshot()})
+    snap = raw.snapshot()
+    obs, info = env.reset(options={"snapshot": snap})
+    discard = getattr(raw, "discard_snapshot", None)
+    if callable(discard):
+        discard(snap)
     x = state_from_info(info, type(raw).__name__)
     err = float(np.max(np.abs(x - x_end))) if x.shape == x_end.shape else np.inf
     if not err <= RESTORE_TOLERANCE:

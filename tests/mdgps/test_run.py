@@ -114,3 +114,21 @@ def _null_callback(model: MDGPS) -> BaseCallback:
     """A callback that never stops, set up as learn() would."""
     _, callback = model._setup_learn(1, None)
     return callback
+
+
+def test_snapshots_are_discarded_after_restore(fast_kwargs: dict) -> None:
+    from envs.point_mass import PointMassEnv
+
+    class Counting(PointMassEnv):
+        taken = discarded = 0
+
+        def snapshot(self) -> np.ndarray:
+            Counting.taken += 1
+            return super().snapshot()
+
+        def discard_snapshot(self, snap: np.ndarray) -> None:
+            Counting.discarded += 1
+
+    fast_kwargs.update(n_iterations=2, segment_delay=1)
+    MDGPS(Counting(), **fast_kwargs).learn()
+    assert Counting.taken == Counting.discarded == 4 * 3  # iteration 1: one per sample
