@@ -13,7 +13,7 @@ from torch import nn
 from sb3_mdgps.mdgps import MDGPS
 from sb3_mdgps.zoo.cli import main
 from sb3_mdgps.zoo.config import ConfigError
-from sb3_mdgps.zoo.runs import monitor_episodes
+from sb3_mdgps.zoo.runs import find_run, monitor_episodes
 from sb3_mdgps.zoo.train import TrainOptions, resume, train
 
 TINY_PPO = {"n_steps": 64, "batch_size": 32, "n_epochs": 1}
@@ -151,3 +151,24 @@ def test_mdgps_config_reaches_the_model_and_resume_keeps_its_iterations(tmp_path
     assert any(isinstance(m, nn.Tanh) for m in layers)
     assert [m.out_features for m in layers if isinstance(m, nn.Linear)] == [8, 2]
     assert np.isfinite(model.policy.action_var.numpy()).all()
+
+
+def test_cli_train_parses_key_values_and_saves_them_as_written(tmp_path, capsys):
+    code = main([
+        "train", "--algo", "ppo", "--env", "PointMass-v0", "-f", str(tmp_path), "-n", "64",
+        "--seed", "2", "--verbose", "0",
+        "--hyperparams", "n_steps:64", "batch_size:32", "n_epochs:1", "learning_rate:lin_1e-3",
+        "policy_kwargs:dict(net_arch=[16], activation_fn=nn.Tanh)",
+        "--env-kwargs", "dt:0.05", "max_episode_steps:30",
+    ])
+    assert code == 0
+    run = tmp_path / "ppo" / "PointMass-v0_1"
+    assert f"run folder: {run}" in capsys.readouterr().out
+    config = yaml.safe_load((run / "PointMass-v0" / "config.yml").read_text())
+    assert config["policy_kwargs"] == "dict(net_arch=[16], activation_fn=nn.Tanh)"
+    assert config["learning_rate"] == "lin_1e-3"
+    assert config["env_kwargs"] == {"dt": 0.05, "max_episode_steps": 30}
+    model = PPO.load(run / "PointMass-v0.zip")
+    assert model.policy.activation_fn is nn.Tanh
+    assert model.learning_rate(0.5) == pytest.approx(5e-4)
+    assert list(monitor_episodes(find_run(tmp_path, "ppo", "PointMass-v0"))["l"]) == [30, 30]
