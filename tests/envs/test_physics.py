@@ -114,7 +114,8 @@ def _moving_robot_rows() -> tuple[SuperBallRobot, np.ndarray, np.ndarray]:
     world.step_for(0.6)
     rest = robot.rest_lengths
     rest[[2, 9, 17]] = robot.cable_lengths()[[2, 9, 17]] + 0.01
-    return robot, robot._read(), rest
+    (centres, quats), (lin, ang) = robot.rod_poses(), robot.rod_velocities()
+    return robot, np.concatenate([centres, lin, quats, ang], axis=1), rest
 
 
 def test_wrenches_equal_the_48_end_forces():
