@@ -183,10 +183,10 @@ def test_build_keeps_exactly_the_safe_candidates(model):
     """The kept actions are exactly the candidates below the limit, in sampling order."""
     from envs.safety.builder import sample_batch
 
-    s = build_safe_set(NORMAL, 10, tension_limit=LIMIT, seed=5, batch_size=64)
-    cand = sample_batch(5, 0, 64)
+    s = build_safe_set(NORMAL, 10, tension_limit=LIMIT, seed=5, batch_size=128)
+    cand = sample_batch(5, 0, 128)
     safe = model.action_tensions(cand.astype(np.float64)).max(axis=1) < LIMIT
-    assert safe.sum() >= 10  # about a quarter of 64
+    assert safe.sum() >= 10  # about a quarter of 128
     np.testing.assert_array_equal(s.actions, cand[safe][:10])
 
 
@@ -255,7 +255,9 @@ def test_mismatched_parameters_are_refused(tmp_path, small_set):
     with pytest.raises(SafeSetError, match="tension_limit"):
         load_safe_set(path, NORMAL, 300.0)
     with pytest.raises(SafeSetError, match="tension_limit"):
-        load_safe_set(path, NORMAL)  # the default limit is params.safe_tension_limit
+        # Without an explicit limit, the params' own safe_tension_limit must match.
+        load_safe_set(path, NORMAL.replace(safe_tension_limit=LIMIT + 1.0))
+    assert len(load_safe_set(path, NORMAL.replace(safe_tension_limit=LIMIT))) == 40
     # Mass and motor speed do not enter the static tensions: the heavy robot shares the set.
     assert len(load_safe_set(path, HEAVY, LIMIT)) == 40
 
