@@ -221,6 +221,18 @@ def main() -> None:
     result["stage_cpu_us_per_physics_step"] = stages
     lines.append("CPU us per physics step: " + ", ".join(
         f"{k} {v}" for k, v in result["stage_cpu_us_per_physics_step"].items()))
+    layer = "env" if cpu["env"] else "physics"
+    targets = {}
+    for clock_name in ("wall", "cpu"):
+        figures = result[clock_name]
+        rtf = figures["real_time_factor"][layer]
+        over = figures["time_over_bound"][layer]
+        targets[clock_name] = {"layer": layer, "real_time_factor": rtf, "rtf_target_20x": rtf >= 20,
+                               "time_over_bound": over, "bound_target_1.5x": over <= 1.5}
+        lines.append(f"targets ({clock_name}, {layer}): {rtf}x real time (>= 20x: "
+                     f"{'met' if rtf >= 20 else 'not met'}), {over}x the bound (<= 1.5x: "
+                     f"{'met' if over <= 1.5 else 'not met'})")
+    result["targets"] = targets
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print("\n".join(lines))
