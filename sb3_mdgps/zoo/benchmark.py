@@ -13,6 +13,7 @@ methods need far more.
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 from collections.abc import Mapping, Sequence
@@ -104,7 +105,8 @@ def run_benchmark(
     manifest: dict[str, Any] = {
         "spec": asdict(spec),
         "command": command,
-        "machine": f"{platform.processor() or platform.machine()}, torch threads {spec.threads}",
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, {spec.threads} thread(s) "
+        f"per run, runs one after another",
         "runs": {algo: [] for algo in spec.algos},
     }
     started = time.perf_counter()
@@ -178,7 +180,7 @@ def summarize(
     if manifest.get("elapsed_s"):
         header += [f"Whole benchmark: {manifest['elapsed_s']:.0f} s ({manifest.get('machine')}).",
                    ""]
-    text = "\n".join(header) + "## Summary\n\n" + table + "\n## Learning curves (m)\n\n"
+    text = "\n".join(header) + "\n## Summary\n\n" + table + "\n## Learning curves (m)\n\n"
     text += curve_table + "\n![learning curves](learning_curves.png)\n"
     (out / "summary.md").write_text(text)
     summary = {

@@ -160,8 +160,8 @@ def markdown_table(summaries: Sequence[AlgoSummary], seconds: float) -> str:
     ref = next((s.reference for s in summaries if s.reference is not None), None)
     ref_txt = "n/a" if ref is None else f"{ref:.2f} m"
     lines = [
-        f"| algo | seeds | env steps | train time (s) | final distance in {seconds:g} s (m) "
-        f"| best (m) | env steps to gait ({ref_txt}) | train s to gait |",
+        f"| algo | seeds | env steps | train time (s, median) | final distance in {seconds:g} s "
+        f"(m) | best (m) | env steps to gait ({ref_txt}), median | train s to gait, median |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
