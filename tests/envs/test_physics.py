@@ -630,3 +630,26 @@ def test_an_unstable_face_is_reported():
     with pytest.raises(RuntimeError, match="not a stable rest"):
         robot.place_on_face(0, motor_angles=np.full(12, PULL))
     world.close()
+
+
+@pytest.mark.slow
+def test_crude_flop_gait_matches_the_reference_trial():
+    """The reference's trial (0.95 m actuated rest lengths, the ground face's cable pulled to
+    0.55 m for 2.5 s then released for 1 s, repeated) covered 3.7 m in 43.5 s."""
+    params = FULL_RANGE.replace(motor_max_angle=45.0)
+    world = World()
+    robot = SuperBallRobot(world, params)
+    robot.place_on_face(0)
+    start = robot.com()
+    for _ in range(13):  # 45.5 s
+        face = _ground_face(robot)
+        assert face is not None
+        theta = np.zeros(12)
+        theta[g.RING_FACES[face][1]] = params.rest_length_to_angle(0.55)
+        robot.set_motor_targets(theta)
+        world.step_for(2.5)
+        robot.set_motor_targets(np.zeros(12))
+        world.step_for(1.0)
+    shift = robot.com() - start
+    assert 3.0 < shift[0] < 4.5 and abs(shift[1]) < 0.3 * shift[0]
+    world.close()
