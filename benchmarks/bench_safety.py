@@ -44,6 +44,7 @@ from envs.safety import (  # noqa: E402
     build_safe_set,
     load_default_safe_set,
 )
+from envs.safety.builder import SCREEN_TOL  # noqa: E402
 from envs.superball.actions import action_to_rest_lengths  # noqa: E402
 from envs.superball.params import NORMAL  # noqa: E402
 
@@ -52,7 +53,7 @@ LIMITS = (250.0, 300.0, 350.0, 400.0)
 
 
 def bench_build(runs: int, candidates: int) -> dict:
-    model = TensionModel(NORMAL)
+    model = TensionModel(NORMAL, tol=SCREEN_TOL)  # as the builder screens
     wall, cpu, iters, max_t = [], [], [], []
     for run in range(runs):
         actions = np.random.default_rng(run).uniform(-1, 1, size=(candidates, 12))

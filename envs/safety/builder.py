@@ -33,6 +33,9 @@ from envs.superball.params import SuperBallParams
 
 #: Candidates per batch (and per checkpoint of a resumable build).
 DEFAULT_BATCH_SIZE = 8192
+#: Equilibrium tolerance of the screening (N): tensions come out within about 1e-4 N, far
+#: inside any meaningful margin to the limit, one Newton step cheaper than 1e-6 N.
+SCREEN_TOL = 1e-4
 #: A build gives up after this many candidates per wanted safe setting.
 DEFAULT_MAX_CANDIDATES_PER_ENTRY = 50
 #: ... or, having found nothing at all, after this many candidates.
@@ -110,7 +113,7 @@ def build_safe_set(
         raise ValueError(f"workers must be >= 1, got {workers}")
     if max_candidates is None:
         max_candidates = DEFAULT_MAX_CANDIDATES_PER_ENTRY * size
-    model = TensionModel(params) if model is None else model
+    model = TensionModel(params, tol=SCREEN_TOL) if model is None else model
 
     actions, tensions = [], []
     found, candidates, next_batch, unconverged = 0, 0, 0, 0

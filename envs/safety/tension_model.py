@@ -115,7 +115,7 @@ class TensionModel:
         *,
         tol: float = 1e-6,
         max_iter: int = 60,
-        chunk_size: int = 512,
+        chunk_size: int = 1024,
     ) -> None:
         if not tol > 0:
             raise ValueError(f"tol must be > 0, got {tol}")
