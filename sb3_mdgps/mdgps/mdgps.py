@@ -460,20 +460,22 @@ class MDGPS(BaseAlgorithm):
             pol_lin = linearize_policy(
                 d["X"][:, :T], pol_u.reshape(N, T, dU), var, self.policy_prior_strength
             )
+            # Laplace estimate of the global policy's cost under this iteration's model.
+            laplace = local_ops.expected_cost(pol_lin, d["dynamics"], d["cost"])
             prev = state["prev"][c][seg]
             if prev is not None:
-                self._adjust_step(c, seg, prev, pol_lin, d)
+                self._adjust_step(c, seg, prev, laplace)
             kl_bound = self.base_kl_step * state["step_mult"][c, seg] * T
             ctrl, eta, kl = local_ops.c_step(
                 d["dynamics"], d["cost"], pol_lin, kl_bound, state["eta"][c, seg]
             )
             state["eta"][c, seg] = eta
             state["controllers"][c][seg] = ctrl
+            # What the next step rule needs of this iteration's model: two numbers, so the
+            # saved training state does not carry the fitted dynamics and cost.
             state["prev"][c][seg] = {
-                "dynamics": d["dynamics"],
-                "cost": d["cost"],
-                "pol_lin": pol_lin,
-                "controller": ctrl,
+                "laplace": laplace,
+                "predicted": local_ops.expected_cost(ctrl, d["dynamics"], d["cost"]),
             }
             tag = f"c{c}_s{seg}"
             stats[f"train/kl_{tag}"] = kl
@@ -505,24 +507,14 @@ class MDGPS(BaseAlgorithm):
         self.logger.record("train/sampled_global_policy", int(self.uses_global_policy(k)))
         self.logger.record("train/active_segments", L)
 
-    def _adjust_step(
-        self,
-        c: int,
-        seg: int,
-        prev: dict[str, Any],
-        cur_lin: LinearGaussianPolicy,
-        cur: dict[str, Any],
-    ) -> None:
+    def _adjust_step(self, c: int, seg: int, prev: dict[str, float], cur_laplace: float) -> None:
         """Classic step rule: compare the improvement the last C-step predicted with the one
         measured under the new dynamics (Laplace estimates of the expected cost)."""
         state = self._state
-        prev_laplace = local_ops.expected_cost(prev["pol_lin"], prev["dynamics"], prev["cost"])
-        prev_predicted = local_ops.expected_cost(prev["controller"], prev["dynamics"], prev["cost"])
-        cur_laplace = local_ops.expected_cost(cur_lin, cur["dynamics"], cur["cost"])
         state["step_mult"][c, seg] = next_step_mult(
             float(state["step_mult"][c, seg]),
-            predicted=prev_laplace - prev_predicted,
-            actual=prev_laplace - cur_laplace,
+            predicted=prev["laplace"] - prev["predicted"],
+            actual=prev["laplace"] - cur_laplace,
             bounds=(self.min_step_mult, self.max_step_mult),
         )
 
