@@ -481,13 +481,17 @@ class MDGPS(BaseAlgorithm):
             stats[f"train/kl_{tag}"] = kl
             stats[f"train/eta_{tag}"] = eta
             stats[f"train/step_mult_{tag}"] = float(state["step_mult"][c, seg])
+            stats[f"train/laplace_cost_{tag}"] = laplace
+            stats[f"train/predicted_cost_{tag}"] = state["prev"][c][seg]["predicted"]
         return stats
 
     def _record_iteration(
         self, k: int, data: dict[Key, dict[str, Any]], stats: dict[str, float], loss: float
     ) -> None:
-        """Per-iteration log: cost per condition, KL, eta, step multiplier, policy loss and
-        the distance reported by the env at the end of each sample (if it reports one)."""
+        """Per-iteration log: cost per condition, KL, eta, step multiplier, the Laplace cost
+        estimates of the global policy and of the new controllers under the fitted model,
+        policy loss, and the distance reported by the env at the end of each sample (if it
+        reports one)."""
         C = self._state["n_conditions"]
         L = 1 + max(seg for _, seg in data)
         for c in range(C):
@@ -499,8 +503,9 @@ class MDGPS(BaseAlgorithm):
             self.logger.record("rollout/distance_min", float(np.min(final)))
         for key, value in stats.items():
             self.logger.record(key, value)
-        kls = [v for key, v in stats.items() if key.startswith("train/kl_")]
-        self.logger.record("train/kl_mean", float(np.mean(kls)))
+        for name in ("kl", "laplace_cost", "predicted_cost"):
+            values = [v for key, v in stats.items() if key.startswith(f"train/{name}_c")]
+            self.logger.record(f"train/{name}_mean", float(np.mean(values)))
         self.logger.record("train/eta_mean", float(np.mean(self._state["eta"][:, :L])))
         self.logger.record("train/step_mult_mean", float(np.mean(self._state["step_mult"][:, :L])))
         self.logger.record("train/policy_loss", loss)

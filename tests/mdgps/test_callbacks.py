@@ -91,6 +91,8 @@ def test_logger_records_per_iteration_keys(tmp_path: Path, fast_kwargs: dict) ->
         "train/eta_c2_s0",
         "train/step_mult_c1_s1",
         "train/kl_mean",
+        "train/laplace_cost_c0_s0",
+        "train/predicted_cost_mean",
         "train/eta_mean",
         "train/step_mult_mean",
         "train/policy_loss",
