@@ -76,6 +76,7 @@ class MDGPSPolicy(BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
+        data.pop("normalize_images", None)  # fixed: observations are normalised by buffers
         data.update(
             net_arch=self.net_arch,
             activation_fn=self.activation_fn,

@@ -65,3 +65,16 @@ def test_loaded_model_predicts_without_env(tmp_path: Path, fast_kwargs: dict) ->
         model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]
     )
     assert bool(loaded.policy.obs_norm_fitted)
+
+
+def test_policy_alone_saves_and_loads(tmp_path: Path, fast_kwargs: dict) -> None:
+    from sb3_mdgps.mdgps import MDGPSPolicy
+
+    model = MDGPS("PointMass-v0", **fast_kwargs).learn()
+    model.policy.save(tmp_path / "policy.pt")
+    policy = MDGPSPolicy.load(tmp_path / "policy.pt")
+    obs = np.array([0.3, -0.2, 0.1, 0.0], dtype=np.float32)
+    np.testing.assert_array_equal(
+        policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+    th.testing.assert_close(policy.action_var, model.policy.action_var)
