@@ -11,6 +11,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from torch import nn
 
 from sb3_mdgps.mdgps import MDGPS
+from sb3_mdgps.zoo.agent import load_vecnormalize
 from sb3_mdgps.zoo.cli import main
 from sb3_mdgps.zoo.config import ConfigError
 from sb3_mdgps.zoo.runs import find_run, monitor_episodes
@@ -172,3 +173,28 @@ def test_cli_train_parses_key_values_and_saves_them_as_written(tmp_path, capsys)
     assert model.policy.activation_fn is nn.Tanh
     assert model.learning_rate(0.5) == pytest.approx(5e-4)
     assert list(monitor_episodes(find_run(tmp_path, "ppo", "PointMass-v0"))["l"]) == [30, 30]
+
+
+def test_ppo_resume_restores_the_normalisation_statistics(tmp_path):
+    opts = _opts(tmp_path, n_timesteps=192, save_freq=64,
+                 hyperparams={**TINY_PPO, "normalize": "dict(norm_obs=True, norm_reward=False)"})
+    with pytest.raises(RuntimeError, match="simulated interruption"):
+        train(opts, extra_callbacks=[Crash(after=140)])
+    run = tmp_path / "ppo" / "PointMass-v0_1"
+    saved = load_vecnormalize(run / "rl_model_vecnormalize_128_steps.pkl")
+
+    class Stats(BaseCallback):
+        def _on_training_start(self) -> None:
+            rms = self.model.get_vec_normalize_env().obs_rms
+            self.count, self.mean = rms.count, rms.mean.copy()
+
+        def _on_step(self) -> bool:
+            return True
+
+    stats = Stats()
+    paths = resume(tmp_path, "ppo", "PointMass-v0", extra_callbacks=[stats])
+    # the checkpoint's statistics, plus the one reset observation learn() starts from
+    assert stats.count == pytest.approx(saved.obs_rms.count + 1)
+    assert np.abs(stats.mean - saved.obs_rms.mean).max() < 0.05
+    final = load_vecnormalize(paths.vecnormalize)
+    assert final.obs_rms.count > saved.obs_rms.count  # and training went on updating them
