@@ -9,8 +9,11 @@ The samples come from a synthetic nonlinear system of the same sizes (no physics
 the figure is the update alone), and the cost is linear in the state as SUPERball's is.
 Each configuration runs after one warm-up round (so the prior holds 20 trajectories and η is
 warm-started, the steady state of a training run) and reports medians over ``--rounds``.
-Configurations, measured side by side in one run: BLAS threads (1 vs the library default) x
-GMM in the full 204-D tuple space vs clustering on 16 principal components.
+Configurations, measured side by side in one run: the GMM in the full 204-D tuple space vs
+clustering on 16 principal components, with one BLAS thread, and the latter also with the
+BLAS library's default thread count. Each also reports the held-out one-step prediction
+error of its fits (the price of the faster prior, if any), and process CPU time next to wall
+time, since the machine is shared.
 
     python benchmarks/bench_local.py [--rounds 5]
 
@@ -70,6 +73,12 @@ class SyntheticSystem:
         return X, U
 
 
+def one_step_error(dynamics, X: np.ndarray, U: np.ndarray) -> float:
+    """Mean squared error of the mean next state on trajectories X (n, T+1, dX)."""
+    pred = np.stack([dynamics.predict(t, X[:, t], U[:, t]) for t in range(T)], axis=1)
+    return float(((X[:, 1:] - pred) ** 2).mean())
+
+
 def run_config(threads: int | None, projection_dim: int | None, rounds: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     system = SyntheticSystem(rng)
@@ -89,10 +98,13 @@ def run_config(threads: int | None, projection_dim: int | None, rounds: int, see
     stages = {"prior_update": [], "dynamics_fit": [], "kl_lqr": [], "total": []}
     cpu_total = []
     n_passes, n_components = [], []
+    held_out = [system.sample(x0s[c], 30) for c in range(N_CONDITIONS)]
+    errors = {"with_prior": [], "without_prior": []}
     with threadpool_limits(limits=threads, user_api="blas"):
         for r in range(rounds + 1):  # round 0 is the warm-up
             samples = [system.sample(x0s[c], N_SAMPLES) for c in range(N_CONDITIONS)]
             spent = dict.fromkeys(("prior_update", "dynamics_fit", "kl_lqr"), 0.0)
+            fits = []
             passes = 0
             cpu0 = time.process_time()
             for c, (X, U) in enumerate(samples):
@@ -101,6 +113,7 @@ def run_config(threads: int | None, projection_dim: int | None, rounds: int, see
                 t1 = time.perf_counter()
                 dynamics = fit_dynamics(X, U, priors[c])
                 t2 = time.perf_counter()
+                fits.append(dynamics)
                 sol = solve_kl_constrained(dynamics, cost, reference, KL_STEP * T, eta0=etas[c])
                 etas[c] = sol.eta
                 passes += sol.n_passes
@@ -111,6 +124,11 @@ def run_config(threads: int | None, projection_dim: int | None, rounds: int, see
             cpu = time.process_time() - cpu0
             if r == 0:
                 continue
+            if r == rounds:  # quality of the last round's fits (not timed)
+                for c, (X, U) in enumerate(samples):
+                    plain = fit_dynamics(X, U)
+                    errors["with_prior"].append(one_step_error(fits[c], *held_out[c]))
+                    errors["without_prior"].append(one_step_error(plain, *held_out[c]))
             cpu_total.append(cpu)
             for key, value in spent.items():
                 stages[key].append(value)
@@ -126,6 +144,8 @@ def run_config(threads: int | None, projection_dim: int | None, rounds: int, see
         "median_cpu_s": float(np.median(cpu_total)),
         "eta_passes_per_round_median": float(np.median(n_passes)),
         "gmm_components": int(n_components[-1]),
+        # Mean squared one-step prediction error on 30 held-out samples per condition.
+        "held_out_mse": {key: float(np.mean(v)) for key, v in errors.items()},
     }
 
 
@@ -141,7 +161,9 @@ def main() -> None:
     args = parser.parse_args()
     threads = [None if t == "default" else int(t) for t in args.threads.split(",")]
 
-    configs = [(t, p) for t in threads for p in (None, 16)]
+    # The full-space mixture with multi-threaded BLAS is left out: on a busy 2-core machine
+    # it took minutes per round (the thread synchronisation dominates; see the 16-D row).
+    configs = [(t, p) for t in threads for p in (None, 16) if t == 1 or p is not None]
     results = []
     for threads, projection in configs:
         res = run_config(threads, projection, args.rounds, args.seed)
@@ -154,7 +176,9 @@ def main() -> None:
             f"dynamics fit {m['dynamics_fit']:5.2f} + KL-LQR {m['kl_lqr']:5.2f} "
             f"[cpu {res['median_cpu_s']:6.2f} s] "
             f"({res['eta_passes_per_round_median']:.0f} eta passes, "
-            f"{res['gmm_components']} clusters)"
+            f"{res['gmm_components']} clusters); held-out one-step MSE "
+            f"{res['held_out_mse']['with_prior']:.4f} with prior, "
+            f"{res['held_out_mse']['without_prior']:.4f} without"
         )
     base = results[0]["median_s"]["total"]
     for res in results[1:]:

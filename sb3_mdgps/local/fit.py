@@ -63,11 +63,14 @@ def fit_dynamics(
 
     Without a prior the joint Gaussian of each step is the maximum-likelihood one (needs
     N >= 2; with N < dX + dU + 1 it is rank deficient and only ``regularization`` keeps
-    the conditioning defined). With a prior (μ₀, Φ, m, n₀) it is the posterior mode
+    the conditioning defined). With a normal-inverse-Wishart prior (μ₀, Φ, m, n₀) the
+    covariance is the posterior estimate
 
         Σ = (N S + Φ + N m/(N + m) (z̄ − μ₀)(z̄ − μ₀)ᵀ) / (N + n₀),  mean z̄,
 
-    S the empirical (1/N) covariance, which is full rank for any N >= 1.
+    with S the empirical (1/N) covariance; Σ is full rank for any N >= 1 when Φ is.
+    Conditioning then gives Fm = Σ_{x',xu} Σ_{xu,xu}⁻¹ and cov = Σ_{x',x'} − Fm Σ_{xu,x'},
+    which is positive semi-definite by construction.
 
     Args:
         X: states (N, T+1, dX), x_0 .. x_T of each trajectory.

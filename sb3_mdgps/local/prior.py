@@ -29,9 +29,11 @@ class GMMPrior:
         projection_dim: None fits the mixture in the full tuple space, as the reference
             does. An integer r clusters on the r leading principal components of the
             standardised tuples instead and then computes each component's mean and
-            covariance in the full space from its responsibilities; in 2·96 + 12 = 204
-            dimensions this is an order of magnitude cheaper (EM costs K·n·D² per
-            iteration) and predicts as well (see the tests).
+            covariance in the full space from its responsibilities. EM costs K·n·D² per
+            iteration, so at SUPERball sizes (D = 2·96 + 12 = 204) r = 16 makes a round of
+            updates about 4x cheaper in the prior update, for one-step prediction errors
+            about 15 % above the full-space mixture's and two orders of magnitude below
+            no prior (benchmarks/bench_local.py on a synthetic system).
         max_iter, tol: EM limits (scikit-learn's convergence test on the change of the mean
             log-likelihood, which also works when it is negative).
         reg_covar: added to the diagonal of every component covariance.
