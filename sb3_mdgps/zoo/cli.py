@@ -41,7 +41,8 @@ def _train_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--verbose", type=int, default=1)
     p.add_argument("--resume", action="store_true",
-                   help="continue run --exp-id (default: the latest) from its last checkpoint")
+                   help="continue run --exp-id (default: the latest) from its last checkpoint, "
+                   "with the run's saved config.yml and args.yml (only -n may raise the budget)")
     p.add_argument("--exp-id", type=int, default=0, help="run id for --resume (0: latest)")
 
 
