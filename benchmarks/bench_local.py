@@ -10,10 +10,10 @@ the figure is the update alone), and the cost is linear in the state as SUPERbal
 Each configuration runs after one warm-up round (so the prior holds 20 trajectories and η is
 warm-started, the steady state of a training run) and reports medians over ``--rounds``.
 Configurations, measured side by side in one run: the GMM in the full 204-D tuple space vs
-clustering on 16 principal components, with one BLAS thread, and the latter also with the
-BLAS library's default thread count. Each also reports the held-out one-step prediction
+clustering on 16 principal components. Each also reports the held-out one-step prediction
 error of its fits (the price of the faster prior, if any), and process CPU time next to wall
-time, since the machine is shared.
+time, since the machine is shared. The library runs its hot paths with one BLAS
+thread (a multi-threaded BLAS made the round 17x slower on a busy 2-core machine).
 
     python benchmarks/bench_local.py [--rounds 5]
 
@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import threadpool_info, threadpool_limits
+from threadpoolctl import threadpool_info
 
 from sb3_mdgps.local import (
     GMMPrior,
@@ -79,7 +79,7 @@ def one_step_error(dynamics, X: np.ndarray, U: np.ndarray) -> float:
     return float(((X[:, 1:] - pred) ** 2).mean())
 
 
-def run_config(threads: int | None, projection_dim: int | None, rounds: int, seed: int) -> dict:
+def run_config(projection_dim: int | None, rounds: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     system = SyntheticSystem(rng)
     x0s = rng.standard_normal((N_CONDITIONS, DX))
@@ -100,43 +100,41 @@ def run_config(threads: int | None, projection_dim: int | None, rounds: int, see
     n_passes, n_components = [], []
     held_out = [system.sample(x0s[c], 30) for c in range(N_CONDITIONS)]
     errors = {"with_prior": [], "without_prior": []}
-    with threadpool_limits(limits=threads, user_api="blas"):
-        for r in range(rounds + 1):  # round 0 is the warm-up
-            samples = [system.sample(x0s[c], N_SAMPLES) for c in range(N_CONDITIONS)]
-            spent = dict.fromkeys(("prior_update", "dynamics_fit", "kl_lqr"), 0.0)
-            fits = []
-            passes = 0
-            cpu0 = time.process_time()
+    for r in range(rounds + 1):  # round 0 is the warm-up
+        samples = [system.sample(x0s[c], N_SAMPLES) for c in range(N_CONDITIONS)]
+        spent = dict.fromkeys(("prior_update", "dynamics_fit", "kl_lqr"), 0.0)
+        fits = []
+        passes = 0
+        cpu0 = time.process_time()
+        for c, (X, U) in enumerate(samples):
+            t0 = time.perf_counter()
+            priors[c].update(X, U)
+            t1 = time.perf_counter()
+            dynamics = fit_dynamics(X, U, priors[c])
+            t2 = time.perf_counter()
+            fits.append(dynamics)
+            sol = solve_kl_constrained(dynamics, cost, reference, KL_STEP * T, eta0=etas[c])
+            etas[c] = sol.eta
+            passes += sol.n_passes
+            t3 = time.perf_counter()
+            spent["prior_update"] += t1 - t0
+            spent["dynamics_fit"] += t2 - t1
+            spent["kl_lqr"] += t3 - t2
+        cpu = time.process_time() - cpu0
+        if r == 0:
+            continue
+        if r == rounds:  # quality of the last round's fits (not timed)
             for c, (X, U) in enumerate(samples):
-                t0 = time.perf_counter()
-                priors[c].update(X, U)
-                t1 = time.perf_counter()
-                dynamics = fit_dynamics(X, U, priors[c])
-                t2 = time.perf_counter()
-                fits.append(dynamics)
-                sol = solve_kl_constrained(dynamics, cost, reference, KL_STEP * T, eta0=etas[c])
-                etas[c] = sol.eta
-                passes += sol.n_passes
-                t3 = time.perf_counter()
-                spent["prior_update"] += t1 - t0
-                spent["dynamics_fit"] += t2 - t1
-                spent["kl_lqr"] += t3 - t2
-            cpu = time.process_time() - cpu0
-            if r == 0:
-                continue
-            if r == rounds:  # quality of the last round's fits (not timed)
-                for c, (X, U) in enumerate(samples):
-                    plain = fit_dynamics(X, U)
-                    errors["with_prior"].append(one_step_error(fits[c], *held_out[c]))
-                    errors["without_prior"].append(one_step_error(plain, *held_out[c]))
-            cpu_total.append(cpu)
-            for key, value in spent.items():
-                stages[key].append(value)
-            stages["total"].append(sum(spent.values()))
-            n_passes.append(passes)
-            n_components.append(priors[0].n_components)
+                plain = fit_dynamics(X, U)
+                errors["with_prior"].append(one_step_error(fits[c], *held_out[c]))
+                errors["without_prior"].append(one_step_error(plain, *held_out[c]))
+        cpu_total.append(cpu)
+        for key, value in spent.items():
+            stages[key].append(value)
+        stages["total"].append(sum(spent.values()))
+        n_passes.append(passes)
+        n_components.append(priors[0].n_components)
     return {
-        "blas_threads": "default" if threads is None else threads,
         "projection_dim": projection_dim,
         "median_s": {key: float(np.median(v)) for key, v in stages.items()},
         "runs_total_s": [float(v) for v in stages["total"]],
@@ -153,24 +151,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=5, help="timed rounds per configuration")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--threads",
-        default="1,default",
-        help="comma-separated BLAS thread counts to compare ('default': leave as is)",
-    )
     args = parser.parse_args()
-    threads = [None if t == "default" else int(t) for t in args.threads.split(",")]
 
-    # The full-space mixture with multi-threaded BLAS is left out: on a busy 2-core machine
-    # it took minutes per round (the thread synchronisation dominates; see the 16-D row).
-    configs = [(t, p) for t in threads for p in (None, 16) if t == 1 or p is not None]
+    load_at_start = os.getloadavg()
     results = []
-    for threads, projection in configs:
-        res = run_config(threads, projection, args.rounds, args.seed)
+    for projection in (None, 16):
+        res = run_config(projection, args.rounds, args.seed)
         results.append(res)
         m = res["median_s"]
         print(
-            f"threads={res['blas_threads']!s:>7} gmm_space="
+            "gmm_space="
             f"{'full' if projection is None else f'pca{projection}':>5}: "
             f"total {m['total']:6.2f} s = prior update {m['prior_update']:5.2f} + "
             f"dynamics fit {m['dynamics_fit']:5.2f} + KL-LQR {m['kl_lqr']:5.2f} "
@@ -195,12 +185,12 @@ def main() -> None:
         "rounds": args.rounds,
         "configs": results,
         "meets_target_wall": {
-            f"threads={r['blas_threads']},projection={r['projection_dim']}": r["median_s"]["total"]
-            <= TARGET_S
+            f"projection_dim={r['projection_dim']}": r["median_s"]["total"] <= TARGET_S
             for r in results
         },
         "machine": {
             "cpus": os.cpu_count(),
+            "load_average_at_start": load_at_start,
             "load_average_at_end": os.getloadavg(),
             "python": platform.python_version(),
             "numpy": np.__version__,

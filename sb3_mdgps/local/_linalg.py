@@ -7,9 +7,38 @@ in long backward passes (a known failure of the reference implementation).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
+from typing import ParamSpec, TypeVar
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    # Scanning the loaded libraries takes milliseconds; limiting through a kept controller
+    # takes microseconds.
+    return ThreadpoolController()
+
+
+def single_threaded_blas(func: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Run ``func`` with one BLAS thread, restoring the caller's setting afterwards.
+
+    The matrices of this package have tens to a few hundred rows, too small for BLAS threads
+    to pay off: on a busy 2-core machine a round of updates at SUPERball sizes ran 17x
+    slower with the default thread count (benchmarks/bench_local.py).
+    """
+
+    @functools.wraps(func)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return func(*args, **kwargs)
+
+    return wrapper
 
 
 def symmetrize(a: np.ndarray) -> np.ndarray:

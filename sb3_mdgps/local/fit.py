@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from sb3_mdgps.local._linalg import as_float_array, check_shape, symmetrize
+from sb3_mdgps.local._linalg import as_float_array, check_shape, single_threaded_blas, symmetrize
 from sb3_mdgps.local.dynamics import LinearDynamics
 
 
@@ -51,6 +51,7 @@ def transition_tuples(X: np.ndarray, U: np.ndarray) -> np.ndarray:
     return np.concatenate([X[:, :T], U, X[:, 1:]], axis=-1)
 
 
+@single_threaded_blas
 def fit_dynamics(
     X: np.ndarray,
     U: np.ndarray,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sb3_mdgps.local._linalg import single_threaded_blas
 from sb3_mdgps.local.cost import QuadraticCost
 from sb3_mdgps.local.dynamics import LinearDynamics
 from sb3_mdgps.local.lqr import (
@@ -137,6 +138,7 @@ def kl_constrained_lqr(
     return sol.policy, sol.eta, sol.kl
 
 
+@single_threaded_blas
 def solve_kl_constrained(
     dynamics: LinearDynamics,
     cost: QuadraticCost,

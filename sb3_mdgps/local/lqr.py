@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sb3_mdgps.local._linalg import symmetrize
+from sb3_mdgps.local._linalg import single_threaded_blas, symmetrize
 from sb3_mdgps.local.cost import QuadraticCost
 from sb3_mdgps.local.dynamics import LinearDynamics
 from sb3_mdgps.local.policy import LinearGaussianPolicy
@@ -37,6 +37,7 @@ def check_cost_fits(dynamics: LinearDynamics, cost: QuadraticCost) -> None:
         raise ValueError(f"cost has (T, dX+dU)={got}, dynamics has {want}")
 
 
+@single_threaded_blas
 def forward_pass(
     dynamics: LinearDynamics, policy: LinearGaussianPolicy
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -116,6 +117,7 @@ def backward_pass(
     return K, k, cov
 
 
+@single_threaded_blas
 def lqr(dynamics: LinearDynamics, cost: QuadraticCost) -> LinearGaussianPolicy:
     """Finite-horizon LQR: the mean is the optimal time-varying affine controller and the
     covariance Quu⁻¹ is the maximum-entropy solution.

@@ -14,7 +14,7 @@ from collections import deque
 import numpy as np
 from sklearn.mixture import GaussianMixture
 
-from sb3_mdgps.local._linalg import symmetrize
+from sb3_mdgps.local._linalg import single_threaded_blas, symmetrize
 from sb3_mdgps.local.fit import NIWPrior, transition_tuples
 
 
@@ -114,6 +114,7 @@ class GMMPrior:
         """Full-space component covariances (K, D, D)."""
         return self._covs
 
+    @single_threaded_blas
     def update(self, X: np.ndarray, U: np.ndarray) -> None:
         """Add trajectories X (N, T+1, dX), U (N, T, dU), drop the oldest beyond
         ``max_samples`` and refit the mixture (warm-started in the full space when the
@@ -202,6 +203,7 @@ class GMMPrior:
             covs[k] = symmetrize((dev.T * w) @ dev) + eye
         return means, covs
 
+    @single_threaded_blas
     def eval(self, points: np.ndarray) -> NIWPrior:
         """Normal-inverse-Wishart prior for each time step.
 

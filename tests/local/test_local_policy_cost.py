@@ -149,3 +149,17 @@ def test_cost_rejects_bad_shapes() -> None:
             np.zeros((1, 2, 1, 1)),
             np.zeros((1, 2, 2, 1)),
         )
+
+
+def test_hot_paths_run_with_one_blas_thread_and_restore_the_setting() -> None:
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from sb3_mdgps.local._linalg import single_threaded_blas
+
+    def blas_threads() -> set[int]:
+        return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    inside = single_threaded_blas(blas_threads)
+    with threadpool_limits(limits=2, user_api="blas"):
+        assert inside() == {1}
+        assert blas_threads() == {2}
