@@ -164,7 +164,6 @@ def test_sb3_agent_round_trip(tmp_path):
         load_sb3_agent(tmp_path / "nothing")
 
 
-@pytest.mark.slow  # building MDGPS imports and sets up its whole stack (~10-20 s)
 def test_mdgps_global_policy_loads_like_an_sb3_model(tmp_path):
     import gymnasium as gym
 
