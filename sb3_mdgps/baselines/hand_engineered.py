@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from envs.superball.env import CONTROL_DT
 from envs.superball.geometry import N_ACTUATED
 from envs.superball.state import STATE_DIM
 from sb3_mdgps.baselines.base import (
@@ -33,17 +34,15 @@ from sb3_mdgps.baselines.base import (
 )
 from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, ground_ring_face
 
-#: s, SuperBall-v0's control period (10 Hz, paper Sec. V.A).
-CONTROL_DT = 0.1
-
 
 @dataclass(frozen=True)
 class GaitTiming:
     """Timetable of one flop, in seconds and normalised actions ([-1, 1], +1 = contracted).
 
-    For ``contract_s`` the face's cable is commanded to ``contract_action`` (the motor reels
-    in at its speed limit and then holds); for the following ``relax_s`` every cable is at
-    ``relaxed_action`` while the robot lands and settles; then the next ring face starts.
+    For ``contract_s`` the face's cable and its helper are commanded to ``contract_action``
+    (the motors reel in at their speed limit and then hold); for the following ``relax_s``
+    every cable is at ``relaxed_action`` while the robot tips, lands and settles; then the
+    next ring face starts.
     """
 
     contract_s: float
