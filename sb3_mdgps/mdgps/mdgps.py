@@ -42,6 +42,14 @@ Key = tuple[int, int]  # (condition, segment)
 
 #: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
 NEW_MULT_BOUNDS = (0.1, 5.0)
+#: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
+#: [x, u, x'] tuples, from the 20 most recent trajectories (``dynamics_prior_kwargs``
+#: entries override these).
+DEFAULT_DYNAMICS_PRIOR: dict[str, Any] = {
+    "max_clusters": 40,
+    "min_samples_per_cluster": 40,
+    "max_samples": 20,
+}
 
 
 def next_step_mult(
@@ -87,7 +95,8 @@ class MDGPS(BaseAlgorithm):
     :param batch_size: S-step minibatch size.
     :param learning_rate: S-step learning rate (Adam).
     :param policy_prior_strength: prior strength of the policy linearisation.
-    :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior (None: defaults).
+    :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior
+        (:class:`sb3_mdgps.local.GMMPrior`), over :data:`DEFAULT_DYNAMICS_PRIOR`.
     :param clip_actions: clip sampled actions to the action space.
     """
 
@@ -181,7 +190,7 @@ class MDGPS(BaseAlgorithm):
         self.policy_train_steps = int(policy_train_steps)
         self.batch_size = int(batch_size)
         self.policy_prior_strength = float(policy_prior_strength)
-        self.dynamics_prior_kwargs = dict(dynamics_prior_kwargs or {})
+        self.dynamics_prior_kwargs = {**DEFAULT_DYNAMICS_PRIOR, **(dynamics_prior_kwargs or {})}
         self.clip_actions = bool(clip_actions)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
