@@ -16,7 +16,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from envs.superball.env import CONTROL_DT  # noqa: E402
-from sb3_mdgps.experiments.table2 import ARMS, PAPER_TABLE2, ArmResult  # noqa: E402
+from sb3_mdgps.experiments.table2 import (  # noqa: E402
+    ARMS,
+    PAPER_TABLE2,
+    ArmResult,
+    IterationRecord,
+    Table2Config,
+    summarise_arm,
+)
 
 ARM_LABELS = {"sequential": "two sequential 5 s controllers", "single": "one 10 s controller"}
 CSV_FIELDS = (
@@ -90,6 +97,30 @@ def write_csv(results: Sequence[ArmResult], path: Path) -> Path:
     return path
 
 
+def read_csv(path: Path, config: Table2Config | None = None) -> list[ArmResult]:
+    """Learning curves back from :func:`write_csv`'s file, summarised under ``config``'s
+    convergence criterion (default settings when None): re-renders tables without rerunning."""
+    config = Table2Config() if config is None else config
+    curves: dict[tuple[str, int], list[IterationRecord]] = {}
+    tuples = {"segment_distances", "end_spread", "step_mult", "kl"}
+    ints = {"seed", "iteration", "episodes", "control_steps", "segments_trained"}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            fields: dict[str, Any] = {}
+            for k, v in row.items():
+                if k == "arm":
+                    fields[k] = v
+                elif k in tuples:
+                    fields[k] = tuple(float(x) for x in v.split(";"))
+                elif k in ints:
+                    fields[k] = int(v)
+                else:
+                    fields[k] = float(v)
+            rec = IterationRecord(**fields)
+            curves.setdefault((rec.arm, rec.seed), []).append(rec)
+    return [summarise_arm(recs, config) for recs in curves.values()]
+
+
 def write_markdown(results: Sequence[ArmResult], path: Path, meta: dict[str, Any]) -> Path:
     """Table II beside the paper's, then the mean learning curve over seeds."""
     summary = summarise(results)
@@ -97,7 +128,8 @@ def write_markdown(results: Sequence[ArmResult], path: Path, meta: dict[str, Any
     lines = [
         "# Table II: sequential local controllers against one long controller",
         "",
-        f"Command: `{meta.get('command', '?')}`",
+        f"Command: `{meta.get('command', '?')}`"
+        + (f"; tables re-rendered with `{meta['rerendered']}`" if "rerendered" in meta else ""),
         "",
         "| | " + " | ".join(ARM_LABELS[a] for a in arms) + " |",
         "|---|" + "---:|" * len(arms),
@@ -127,13 +159,20 @@ def write_markdown(results: Sequence[ArmResult], path: Path, meta: dict[str, Any
         "Mean ± std over seeds " + ", ".join(map(str, summary[arms[0]]["seeds"])) + ". "
         "An episode is one segment rollout (5 s in the sequential arm, 10 s in the single "
         "arm); both arms sample the same 10 s of control per chain and iteration. "
-        "Convergence: the settling iteration of the sampled 10 s distance curve (from it on, "
-        "within max(15 %, 0.15 m) of the mean of the last 3 iterations); seeds that do not "
-        "settle before the last 3 iterations are not counted.",
+        f"Convergence: the settling iteration of the sampled 10 s distance curve (from it on, "
+        f"within max({meta.get('settle_rel_tol', 0.15):.0%}, "
+        f"{meta.get('settle_abs_tol', 0.15)} m) of the mean of the last "
+        f"{meta.get('settle_tail', '?')} iterations, for at least that many iterations); "
+        "seeds that do not settle within the run are not counted.",
     ]
     if "sequential" in summary:
         starts = summary["sequential"]["seg2_start_iteration"]
-        lines += ["", f"Segment 2 started training at iteration(s) {starts}."]
+        lines += [
+            "",
+            f"Segment 2 started training at iteration(s) {starts} (per seed): once segment 1 "
+            "had stabilised (plateau of its 5 s distance and end-state spread below the "
+            "bound) or, failing that, after its 10th update.",
+        ]
     lines += [
         "",
         "## Learning curve (mean over seeds)",
@@ -173,6 +212,16 @@ def plot_curves(results: Sequence[ArmResult], path: Path) -> Path:
                 PAPER_TABLE2[arm][1], color=color, linestyle="--", linewidth=1,
                 label=f"{ARM_LABELS[arm]} (paper, NTRT)",
             )  # fmt: skip
+        # Where the sequential arm's segment 2 began training (first seed that did).
+        start = next(
+            (i for i, rec in enumerate(rs[0].records[:n_it]) if rec.segments_trained > 1), None
+        )
+        if start is not None:
+            for ax, x in zip(axes, (ep, minutes), strict=True):
+                ax.axvline(
+                    x[start], color=color, linestyle=":", linewidth=1,
+                    label="segment 2 starts training" if ax is axes[1] else None,
+                )  # fmt: skip
     axes[0].set_xlabel("episodes (segment rollouts)")
     axes[1].set_xlabel("simulated control time sampled (min)")
     axes[0].set_ylabel("distance rolled in 10 s (m)")
@@ -200,3 +249,36 @@ def write_outputs(results: Sequence[ArmResult], out: Path, meta: dict[str, Any])
         plot_curves(results, out / "curve.png"),
         summary_path,
     ]
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Re-render table.md, curve.png and summary.json of a run from its table.csv, with the
+    current convergence criterion: ``python -m sb3_mdgps.experiments.report results/table2``."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m sb3_mdgps.experiments.report")
+    p.add_argument("out", type=Path, help="folder holding table.csv (and summary.json)")
+    args = p.parse_args(argv)
+    config = Table2Config()
+    results = read_csv(args.out / "table.csv", config)
+    meta: dict[str, Any] = {}
+    if (args.out / "summary.json").exists():
+        meta = json.loads((args.out / "summary.json").read_text()).get("meta", {})
+    meta.update(settle_meta(config))
+    meta["rerendered"] = f"python -m sb3_mdgps.experiments.report {args.out}"
+    write_outputs(results, args.out, meta)
+    for line in summary_lines(results):
+        print(line)
+
+
+def settle_meta(config: Table2Config) -> dict[str, Any]:
+    """The convergence criterion's settings, as recorded with the outputs."""
+    return {
+        "settle_tail": config.settle_tail,
+        "settle_rel_tol": config.settle_rel_tol,
+        "settle_abs_tol": config.settle_abs_tol,
+    }
+
+
+if __name__ == "__main__":
+    main()

@@ -56,7 +56,10 @@ class Table2Config:
         trajopt: hyper-parameters of the controller updates.
         stabilisation: when segment l starts training, from segment l-1's history.
         settle_tail, settle_rel_tol, settle_abs_tol: the convergence criterion
-            (:func:`settling_iteration` on the sampled 10 s distance curve).
+            (:func:`settling_iteration` on the sampled 10 s distance curve): the final level
+            is the mean of the last ``settle_tail`` iterations, and the curve must have
+            stayed in the band for at least that many. (A tail of 3 flagged curves that
+            were still rising in the committed run as settled; 5 does not.)
         env_kwargs: keyword arguments of ``gym.make("SuperBall-v0", ...)``.
     """
 
@@ -68,7 +71,7 @@ class Table2Config:
     noise_sigma: float = 2.0
     trajopt: TrajOptConfig = field(default_factory=TrajOptConfig)
     stabilisation: Stabilisation = field(default_factory=Stabilisation)
-    settle_tail: int = 3
+    settle_tail: int = 5
     settle_rel_tol: float = 0.15
     settle_abs_tol: float = 0.15
     env_kwargs: dict[str, object] = field(default_factory=lambda: {"observation_mode": "state"})
@@ -223,11 +226,18 @@ def _run_arm(
                 f"trained {n_train} mult {', '.join(f'{m:.2f}' for m in mults)} "
                 f"{rec.wall_s:.1f}s"
             )
+    return summarise_arm(records, config)
+
+
+def summarise_arm(records: Sequence[IterationRecord], config: Table2Config) -> ArmResult:
+    """Convergence and final distances of one arm's learning curve (one arm and seed)."""
+    if not records or len({(r.arm, r.seed) for r in records}) != 1:
+        raise ValueError("records must be a non-empty curve of a single arm and seed")
     curve = [r.distance_10s for r in records]
     k = settling_iteration(curve, config.settle_tail, config.settle_rel_tol, config.settle_abs_tol)
     return ArmResult(
-        arm=arm,
-        seed=seed,
+        arm=records[0].arm,
+        seed=records[0].seed,
         records=tuple(records),
         settled_iteration=k,
         episodes_to_convergence=None if k is None else records[k].episodes,
@@ -278,7 +288,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> list[ArmResult]:
     """Command-line entry point: run, print the summary, write table.md/.csv and curve.png."""
-    from sb3_mdgps.experiments.report import summary_lines, write_outputs
+    from sb3_mdgps.experiments.report import settle_meta, summary_lines, write_outputs
 
     args = parse_args(argv)
     config = Table2Config(
@@ -307,6 +317,7 @@ def main(argv: Sequence[str] | None = None) -> list[ArmResult]:
 
     def save(results: list[ArmResult]) -> None:
         meta = {"command": command, "wall_s": time.perf_counter() - t0, "config": asdict(config)}
+        meta.update(settle_meta(config))
         write_outputs(results, args.out, meta)
 
     # One BLAS thread: the fits are small, and the run is sized for one core.

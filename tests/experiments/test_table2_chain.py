@@ -11,7 +11,7 @@ import pytest
 
 import envs  # noqa: F401  (registers SuperBall-v0)
 from sb3_mdgps.experiments.chain import sample_chain
-from sb3_mdgps.experiments.report import write_outputs
+from sb3_mdgps.experiments.report import read_csv, write_outputs
 from sb3_mdgps.experiments.table2 import Table2Config, run_arm
 from sb3_mdgps.local import LinearGaussianPolicy
 
@@ -88,7 +88,7 @@ def test_sample_chain_rejects_bad_input(env):
 
 @pytest.fixture(scope="module")
 def small_run(env):
-    config = Table2Config(segment_steps=3, n_iterations=3, n_samples=2)
+    config = Table2Config(segment_steps=3, n_iterations=3, n_samples=2, settle_tail=3)
     return config, [run_arm("sequential", 0, config, env), run_arm("single", 0, config, env)]
 
 
@@ -109,11 +109,11 @@ def test_small_run_of_both_arms_has_equal_step_budget(small_run):
 
 def test_unknown_arm_is_named(env):
     with pytest.raises(ValueError, match="'triple'"):
-        run_arm("triple", 0, Table2Config(n_iterations=3), env)
+        run_arm("triple", 0, Table2Config(n_iterations=5), env)
 
 
 def test_outputs_hold_every_iteration(small_run, tmp_path):
-    _, results = small_run
+    config, results = small_run
     paths = write_outputs(results, tmp_path / "t2", {"command": "python -m x"})
     assert sorted(p.name for p in paths) == ["curve.png", "summary.json", "table.csv", "table.md"]
     with open(tmp_path / "t2" / "table.csv") as f:
@@ -127,3 +127,11 @@ def test_outputs_hold_every_iteration(small_run, tmp_path):
     md = (tmp_path / "t2" / "table.md").read_text()
     assert "`python -m x`" in md and "3.156" in md and "1.228" in md
     assert (tmp_path / "t2" / "curve.png").read_bytes()[:4] == b"\x89PNG"
+    # The CSV holds the curves: reading it back gives the same summaries.
+    back = read_csv(tmp_path / "t2" / "table.csv", config)
+    assert [(r.arm, r.seed, r.settled_iteration) for r in back] == [
+        (r.arm, r.seed, r.settled_iteration) for r in results
+    ]
+    assert [r.records[-1].segments_trained for r in back] == [
+        r.records[-1].segments_trained for r in results
+    ]
