@@ -20,6 +20,7 @@ from sb3_mdgps.local._linalg import single_threaded_blas
 from sb3_mdgps.local.cost import QuadraticCost
 from sb3_mdgps.local.dynamics import LinearDynamics
 from sb3_mdgps.local.lqr import (
+    KLTerm,
     NotPositiveDefiniteError,
     backward_pass,
     check_cost_fits,
@@ -191,6 +192,7 @@ def solve_kl_constrained(
         raise ValueError(f"max_passes must be >= 2, got {max_passes}")
 
     PKLm, PKLv = kl_penalty(reference)
+    term = KLTerm(reference.K, reference.k, reference.precision, PKLm, PKLv)
     Cm, cv = cost.Cm, cost.cv
     s_min, s_max = math.log(eta_min), math.log(eta_max)
     log_bound = math.log(kl_bound)
@@ -202,7 +204,7 @@ def solve_kl_constrained(
         evals += 1
         eta = math.exp(s)
         try:
-            K, k, cov = backward_pass(dynamics.Fm, dynamics.fv, Cm / eta + PKLm, cv / eta + PKLv)
+            K, k, cov = backward_pass(dynamics.Fm, dynamics.fv, Cm / eta, cv / eta, term)
             policy = LinearGaussianPolicy(K, k, cov)
         except (NotPositiveDefiniteError, ValueError):
             return None, math.inf

@@ -4,6 +4,8 @@ local policies is built on (paper, Section III.B; Levine & Abbeel 2014)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from sb3_mdgps.local._linalg import single_threaded_blas, symmetrize
@@ -67,18 +69,44 @@ def forward_pass(
     return mu, sigma
 
 
-def backward_pass(
-    Fm: np.ndarray, fv: np.ndarray, Cm: np.ndarray, cv: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Dynamic programming for the maximum-entropy LQR problem min E[Σ c_t] − Σ H(p(u_t|x_t)).
+@dataclass(frozen=True)
+class KLTerm:
+    """The penalty −log π(u|x) of a reference policy π, u ~ N(K x + k, P⁻¹), as used by
+    :func:`backward_pass`: gains K (T, dU, dX), k (T, dU), precisions P (T, dU, dU) and the
+    same penalty as a quadratic over y = [x; u], Cm (T, dX+dU, dX+dU), cv (T, dX+dU)
+    (see :func:`~sb3_mdgps.local.kl.kl_penalty`)."""
 
-    With Q_t(y) = ½ yᵀ Q y + qᵀ y the state-action value, Q = Cm_t + Fm_tᵀ V_{t+1} Fm_t and
-    q = cv_t + Fm_tᵀ (V_{t+1} fv_t + v_{t+1}), the optimal policy is
-    u ~ N(−Quu⁻¹ (Qux x + qu), Quu⁻¹) and V_t = Qxx − Qxu Quu⁻¹ Qux, v_t = qx + Qxu k
-    (V_T = 0: no cost on the final state).
+    K: np.ndarray
+    k: np.ndarray
+    P: np.ndarray
+    Cm: np.ndarray
+    cv: np.ndarray
+
+
+def backward_pass(
+    Fm: np.ndarray,
+    fv: np.ndarray,
+    Cm: np.ndarray,
+    cv: np.ndarray,
+    kl_term: KLTerm | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dynamic programming for the maximum-entropy LQR problem min E[Σ c_t] − Σ H(p(u_t|x_t)),
+    with c_t the quadratic (Cm, cv) plus, if given, the penalty ``kl_term`` −log π(u|x).
+
+    With Q_t(y) = ½ yᵀ Q y + qᵀ y the state-action value, Q = C_t + Fm_tᵀ V_{t+1} Fm_t and
+    q = c_t + Fm_tᵀ (V_{t+1} fv_t + v_{t+1}), the optimal policy is
+    u ~ N(−Quu⁻¹ (Qux x + qu), Quu⁻¹) (V_T = 0: no cost on the final state).
+
+    The value is formed as V_t = Mᵀ Q' M + ΔKᵀ P ΔK with M = [I; K], Q' the part of Q
+    without the penalty and ΔK = K − K_π (v_t likewise), rather than Qxx − Qxu Quu⁻¹ Qux.
+    The two are equal, but the latter cancels large terms when the policy is pinned to π
+    (large η or a sharp π), and the round-off it leaves grows through an unstable closed
+    loop until Quu stops being positive definite; the former stays positive semi-definite
+    whenever Q' is.
 
     Args:
         Fm (T, dX, dX+dU), fv (T, dX): dynamics; Cm (T, dX+dU, dX+dU), cv (T, dX+dU): cost.
+        kl_term: optional penalty of a reference policy.
 
     Returns:
         K (T, dU, dX), k (T, dU), cov (T, dU, dU).
@@ -94,11 +122,17 @@ def backward_pass(
     V = np.zeros((dX, dX))
     v = np.zeros(dX)
     eye = np.eye(dU)
+    M = np.zeros((dXU, dX))
+    M[:dX] = np.eye(dX)
     for t in range(T - 1, -1, -1):
         F = Fm[t]
         FtV = F.T @ V
-        Q = symmetrize(Cm[t] + FtV @ F)
-        q = cv[t] + FtV @ fv[t] + F.T @ v
+        Q_rest = symmetrize(Cm[t] + FtV @ F)
+        q_rest = cv[t] + FtV @ fv[t] + F.T @ v
+        if kl_term is None:
+            Q, q = Q_rest, q_rest
+        else:
+            Q, q = Q_rest + kl_term.Cm[t], q_rest + kl_term.cv[t]
         Quu, Qux, qu = Q[dX:, dX:], Q[dX:, :dX], q[dX:]
         try:
             L = np.linalg.cholesky(Quu)
@@ -111,9 +145,16 @@ def backward_pass(
         K[t] = -sol[:, :dX]
         k[t] = -sol[:, dX]
         cov[t] = symmetrize(sol[:, dX + 1 :])
-        Qxu = Q[:dX, dX:]
-        V = symmetrize(Q[:dX, :dX] + Qxu @ K[t])
-        v = q[:dX] + Qxu @ k[t]
+        M[dX:] = K[t]
+        QM = Q_rest @ M
+        V = M.T @ QM
+        v = M.T @ (Q_rest[:, dX:] @ k[t] + q_rest)
+        if kl_term is not None:
+            dK = K[t] - kl_term.K[t]
+            PdK = kl_term.P[t] @ dK
+            V += dK.T @ PdK
+            v += PdK.T @ (k[t] - kl_term.k[t])
+        V = symmetrize(V)
     return K, k, cov
 
 

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from local_systems import random_cost, random_dynamics, random_spd
+from local_systems import random_cost, random_dynamics, random_matrix_with_radius, random_spd
 
 from sb3_mdgps.local import (
+    LinearDynamics,
     LinearGaussianPolicy,
     NotPositiveDefiniteError,
     QuadraticCost,
     forward_pass,
     kl_constrained_lqr,
+    kl_penalty,
     lqr,
     policy_kl,
     solve_kl_constrained,
@@ -144,3 +146,53 @@ def test_kl_constrained_lqr_rejects_bad_input() -> None:
         kl_constrained_lqr(dyn, cost, random_policy(rng), -1.0)
     with pytest.raises(ValueError, match="reference has"):
         kl_constrained_lqr(dyn, cost, LinearGaussianPolicy.constant(T - 1, DX, DU), 1.0)
+
+
+def textbook_backward(Fm, fv, Cm, cv):
+    """Riccati recursion with V = Qxx − Qxu Quu⁻¹ Qux (the usual closed form)."""
+    T, dX, _ = Fm.shape
+    V, v = np.zeros((dX, dX)), np.zeros(dX)
+    for t in reversed(range(T)):
+        F = Fm[t]
+        Q = Cm[t] + F.T @ V @ F
+        Q = 0.5 * (Q + Q.T)
+        q = cv[t] + F.T @ (V @ fv[t] + v)
+        Quu, Qux = Q[dX:, dX:], Q[dX:, :dX]
+        if np.linalg.eigvalsh(Quu)[0] <= 0:
+            raise NotPositiveDefiniteError(t, float(np.linalg.eigvalsh(Quu)[0]))
+        V = Q[:dX, :dX] - Qux.T @ np.linalg.solve(Quu, Qux)
+        V = 0.5 * (V + V.T)
+        v = q[:dX] - Qux.T @ np.linalg.solve(Quu, q[dX:])
+
+
+def test_sharp_reference_on_unstable_closed_loop() -> None:
+    """A near-deterministic reference whose closed loop is unstable (spectral radius ~1.6):
+    the textbook value recursion cancels terms of size Σ_π⁻¹ and its round-off grows through
+    the loop until Quu is indefinite, even at large η; the split form stays PSD."""
+    rng = np.random.default_rng(0)
+    Tn, dX, dU = 50, 6, 3
+    Fx = random_matrix_with_radius(rng, dX, 1.0)
+    Fu = rng.standard_normal((dX, dU))
+    Kr = 0.3 * rng.standard_normal((dU, dX))
+    assert 1.4 < np.max(np.abs(np.linalg.eigvals(Fx + Fu @ Kr))) < 1.8
+    dyn = LinearDynamics(
+        np.broadcast_to(np.hstack([Fx, Fu]), (Tn, dX, dX + dU)),
+        np.zeros((Tn, dX)),
+        np.broadcast_to(1e-4 * np.eye(dX), (Tn, dX, dX)),
+        np.ones(dX),
+        1e-2 * np.eye(dX),
+    )
+    cost = QuadraticCost(
+        np.zeros((Tn, dX + dU, dX + dU)), rng.standard_normal((Tn, dX + dU)), np.zeros(Tn)
+    )
+    reference = LinearGaussianPolicy(
+        np.broadcast_to(Kr, (Tn, dU, dX)),
+        np.zeros((Tn, dU)),
+        np.broadcast_to(1e-6 * np.eye(dU), (Tn, dU, dU)),
+    )
+    PKLm, PKLv = kl_penalty(reference)
+    with pytest.raises(NotPositiveDefiniteError):
+        textbook_backward(dyn.Fm, dyn.fv, cost.Cm / 1e8 + PKLm, cost.cv / 1e8 + PKLv)
+    sol = solve_kl_constrained(dyn, cost, reference, 1.0)
+    assert sol.status == "converged" and abs(sol.kl - 1.0) <= 0.1
+    assert np.all(np.linalg.eigvalsh(sol.policy.cov) > 0)
