@@ -108,7 +108,7 @@ class IterationRecord:
     control_steps: int  # cumulative
     distance_10s: float  # mean over this iteration's samples
     distance_10s_std: float
-    distance_10s_mean_controller: float  # noise-free evaluation, not counted as episodes
+    distance_10s_mean_controller: float  # noise-free run of the same controllers, not counted
     segment_distances: tuple[float, ...]  # mean distance rolled in each segment
     end_spread: tuple[float, ...]  # per segment, see SegmentSamples.end_spread
     segments_trained: int  # segments updated this iteration
