@@ -4,9 +4,12 @@ A models directory holds one ``<name>.json`` per saved agent::
 
     {"kind": "sb3", "algo": "ppo", "env_kwargs": {...}}      # with <name>.zip beside it
     {"kind": "open_loop"}                                     # with <name>.npz beside it
+    {"kind": "zoo", "run": "logs/ppo/SuperBall-v0_1"}         # a run of sb3_mdgps.zoo
 
-(``algo`` may be ``"mdgps"`` for this package's saved global policies). The built-in
-baselines ``hand_engineered`` and ``do_nothing`` need no files.
+(``algo`` may be ``"mdgps"`` for this package's saved global policies; a zoo entry may add
+``"env_id"`` and ``"checkpoint"`` (env steps), and a relative ``"run"`` is taken from the
+models directory). The built-in baselines ``hand_engineered`` and ``do_nothing`` need no
+files.
 """
 
 from __future__ import annotations
@@ -25,22 +28,25 @@ from sb3_mdgps.baselines.sb3 import load_sb3_agent
 #: paper reports N/A for them (Table I).
 NOISE_SCENARIOS = ("noise_0", "noise_20")
 
-KINDS = ("hand_engineered", "do_nothing", "open_loop", "sb3")
+KINDS = ("hand_engineered", "do_nothing", "open_loop", "sb3", "zoo")
 
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """How to build one agent: its table name, kind, file (if any) and scenarios it skips."""
+    """How to build one agent: its table name, kind, file or run folder (if any), scenarios
+    it skips, and for zoo runs the env id and checkpoint (None: the final model)."""
 
     name: str
     kind: str
     path: str | None = None
     skip: tuple[str, ...] = field(default=())
+    env_id: str = "SuperBall-v0"
+    checkpoint: int | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"unknown agent kind {self.kind!r}; valid kinds: {', '.join(KINDS)}")
-        if self.kind in ("open_loop", "sb3") and self.path is None:
+        if self.kind in ("open_loop", "sb3", "zoo") and self.path is None:
             raise ValueError(f"agent {self.name!r} of kind {self.kind!r} needs a path")
 
     def build(self) -> Agent:
@@ -50,6 +56,11 @@ class AgentSpec:
             return DoNothingAgent()
         if self.kind == "open_loop":
             return OpenLoopMeanAgent.load(Path(self.path).with_suffix(".npz"))
+        if self.kind == "zoo":
+            from sb3_mdgps.zoo.agent import load_run_agent
+            from sb3_mdgps.zoo.runs import RunPaths
+
+            return load_run_agent(RunPaths(Path(self.path), self.env_id), self.checkpoint)
         return load_sb3_agent(self.path)
 
 
@@ -71,5 +82,17 @@ def discover_specs(models_dir: str | Path) -> list[AgentSpec]:
         meta: dict[str, Any] = json.loads(meta_path.read_text())
         kind = meta.get("kind")
         skip = NOISE_SCENARIOS if kind == "open_loop" else ()
-        specs.append(AgentSpec(meta_path.stem, kind, str(meta_path.with_suffix("")), skip))
+        if kind == "zoo":
+            if "run" not in meta:
+                raise ValueError(f"{meta_path}: a zoo entry needs \"run\" (the run folder)")
+            spec = AgentSpec(
+                meta_path.stem,
+                kind,
+                str(models_dir / meta["run"]),  # an absolute "run" stays as it is
+                env_id=meta.get("env_id", "SuperBall-v0"),
+                checkpoint=meta.get("checkpoint"),
+            )
+        else:
+            spec = AgentSpec(meta_path.stem, kind, str(meta_path.with_suffix("")), skip)
+        specs.append(spec)
     return specs
