@@ -35,7 +35,9 @@ class GMMPrior:
             about 15 % above the full-space mixture's and two orders of magnitude below
             no prior (benchmarks/bench_local.py on a synthetic system).
         max_iter, tol: EM limits (scikit-learn's convergence test on the change of the mean
-            log-likelihood, which also works when it is negative).
+            log-likelihood per tuple, which also works when it is negative). The clusters
+            only select which data inform the prior: at SUPERball sizes, fits predicted
+            equally well with tol 1e-1, 1e-2 or 1e-3, and 1e-2 halves the EM time of 1e-3.
         reg_covar: added to the diagonal of every component covariance.
         random_state: seed of the k-means initialisation.
     """
@@ -49,7 +51,7 @@ class GMMPrior:
         *,
         projection_dim: int | None = None,
         max_iter: int = 100,
-        tol: float = 1e-3,
+        tol: float = 1e-2,
         reg_covar: float = 1e-6,
         random_state: int | None = 0,
     ) -> None:
