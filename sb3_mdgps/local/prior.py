@@ -30,10 +30,10 @@ class GMMPrior:
             does. An integer r clusters on the r leading principal components of the
             standardised tuples instead and then computes each component's mean and
             covariance in the full space from its responsibilities. EM costs K·n·D² per
-            iteration, so at SUPERball sizes (D = 2·96 + 12 = 204) r = 16 makes a round of
-            updates about 4x cheaper in the prior update, for one-step prediction errors
-            about 15 % above the full-space mixture's and two orders of magnitude below
-            no prior (benchmarks/bench_local.py on a synthetic system).
+            iteration, so at SUPERball sizes (D = 2·96 + 12 = 204) r = 16 cuts the CPU time
+            of a round of updates about 4x, for one-step prediction errors about 17 %
+            above the full-space mixture's and two orders of magnitude below no prior
+            (benchmarks/bench_local.py, on a synthetic system).
         max_iter, tol: EM limits (scikit-learn's convergence test on the change of the mean
             log-likelihood per tuple, which also works when it is negative). The clusters
             only select which data inform the prior: at SUPERball sizes, fits predicted
