@@ -12,7 +12,13 @@ from sb3_mdgps.local.kl import (
     policy_kl,
     solve_kl_constrained,
 )
-from sb3_mdgps.local.lqr import NotPositiveDefiniteError, backward_pass, forward_pass, lqr
+from sb3_mdgps.local.lqr import (
+    KLTerm,
+    NotPositiveDefiniteError,
+    backward_pass,
+    forward_pass,
+    lqr,
+)
 from sb3_mdgps.local.policy import LinearGaussianPolicy
 from sb3_mdgps.local.prior import GMMPrior
 
@@ -21,6 +27,7 @@ __all__ = [
     "DynamicsPrior",
     "GMMPrior",
     "KLConstrainedSolution",
+    "KLTerm",
     "LinearDynamics",
     "LinearGaussianPolicy",
     "NIWPrior",

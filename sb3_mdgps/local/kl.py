@@ -95,8 +95,9 @@ class KLConstrainedSolution:
         kl: its total KL divergence from the reference over the horizon.
         n_passes: backward passes spent (one per η tried).
         status: "converged" (|KL − ε| ≤ kl_tol·ε), "slack" (KL < ε even at eta_min),
-            "max_passes" (search stopped; the best solution with KL ≤ ε) or "eta_max"
-            (KL > ε even at eta_max; the reference itself is returned).
+            "max_passes" (out of passes: the best solution with KL ≤ ε found, or the
+            reference itself if none was) or "eta_max" (KL > ε even at eta_max; the
+            reference itself is returned).
     """
 
     policy: LinearGaussianPolicy
@@ -170,7 +171,7 @@ def solve_kl_constrained(
         eta0: initial η (e.g. the previous iteration's).
         eta_min, eta_max: search range of η.
         kl_tol: converged when |KL − ε| ≤ kl_tol·ε.
-        max_passes: maximum number of backward passes.
+        max_passes: maximum number of backward passes (one per η tried).
 
     Returns:
         The solution. If even ``eta_min`` leaves the bound slack (KL < ε), that solution is
@@ -225,7 +226,7 @@ def solve_kl_constrained(
     if kl > kl_bound:
         lo = (s, pol, kl)
         while hi is None:
-            if lo[0] >= s_max:
+            if lo[0] >= s_max or evals >= max_passes:
                 break
             s = min(lo[0] + step, s_max)
             step *= 2.0
@@ -238,19 +239,22 @@ def solve_kl_constrained(
                 hi = (s, pol, kl)
         if hi is None:
             # KL → 0 as η → ∞ (the limit solution is the reference itself), so only a
-            # degenerate reference gets here; fall back to that limit.
+            # degenerate reference or a tiny pass budget gets here; fall back to that limit.
+            status = "eta_max" if lo[0] >= s_max else "max_passes"
             warnings.warn(
-                f"KL still above the bound {kl_bound:.3g} at eta_max={eta_max:.3g}; "
-                "returning the reference policy",
+                f"KL still above the bound {kl_bound:.3g} at eta={math.exp(lo[0]):.3g} after "
+                f"{evals} passes; returning the reference policy",
                 RuntimeWarning,
                 stacklevel=2,
             )
-            return KLConstrainedSolution(reference, eta_max, 0.0, evals, "eta_max")
+            return KLConstrainedSolution(reference, eta_max, 0.0, evals, status)
     else:
         hi = (s, pol, kl)
         while lo is None:
             if hi[0] <= s_min:
                 return KLConstrainedSolution(hi[1], math.exp(hi[0]), hi[2], evals, "slack")
+            if evals >= max_passes:
+                break
             s = max(hi[0] - step, s_min)
             step *= 2.0
             pol, kl = solve(s)
@@ -262,6 +266,8 @@ def solve_kl_constrained(
                 hi = (s, pol, kl)
 
     # Narrow the bracket on g(s) = log KL(s) − log ε, decreasing in s.
+    if lo is None:  # out of passes while bracketing downwards
+        lo = (s_min, None, math.inf)
     side = 0  # which end was kept last time (Illinois down-weighting)
     g_lo = math.log(lo[2]) - log_bound if lo[1] is not None else math.inf
     g_hi = math.log(max(hi[2], 1e-300)) - log_bound

@@ -196,3 +196,20 @@ def test_sharp_reference_on_unstable_closed_loop() -> None:
     sol = solve_kl_constrained(dyn, cost, reference, 1.0)
     assert sol.status == "converged" and abs(sol.kl - 1.0) <= 0.1
     assert np.all(np.linalg.eigvalsh(sol.policy.cov) > 0)
+
+
+def test_search_out_of_passes_returns_a_feasible_solution_with_a_warning() -> None:
+    rng = np.random.default_rng(9)
+    dyn = random_dynamics(rng, T, DX, DU, 1.0)
+    cost = random_cost(rng, T, DX, DU)
+    reference = random_policy(rng)
+    for eta0 in (1e-8, 1.0, 1e8):  # bracketing up, narrowing, bracketing down
+        with pytest.warns(RuntimeWarning, match="after 3 passes"):
+            sol = solve_kl_constrained(
+                dyn, cost, reference, 1.0, eta0=eta0, kl_tol=1e-9, max_passes=3
+            )
+        assert sol.status == "max_passes" and sol.n_passes == 3
+        assert 0.0 <= sol.kl <= 1.0
+        assert sol.kl == pytest.approx(
+            policy_kl(sol.policy, reference, *forward_pass(dyn, sol.policy)).sum(), abs=1e-12
+        )
