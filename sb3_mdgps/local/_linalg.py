@@ -1,4 +1,4 @@
-"""Small numerical helpers shared by the local-policy modules.
+"""Small numerical routines shared by the local-policy modules.
 
 Every matrix that should be symmetric is symmetrised explicitly after arithmetic, because
 round-off asymmetry is what makes Cholesky factorisations of nearly singular covariances fail
