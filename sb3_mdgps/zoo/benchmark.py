@@ -32,6 +32,10 @@ from sb3_mdgps.zoo.plots import plot_learning_curves
 from sb3_mdgps.zoo.train import SUPERBALL_IDS, TrainOptions, eval_scenario, train
 
 MANIFEST = "benchmark.json"
+#: s, SuperBall-v0's control step.
+CONTROL_DT = 0.1
+#: Env steps of the paper's SUPERball MDGPS schedule (35 iterations, see zoo_configs/mdgps.yml).
+PAPER_MDGPS_STEPS = 292_500
 
 
 @dataclass
@@ -168,6 +172,9 @@ def summarize(
             f"harness evaluation every {spec.get('eval_freq'):,} steps: "
             f"{spec.get('eval_trials')} trials of {seconds:g} s, seed {spec.get('eval_seed')}, "
             f"scenario {spec.get('scenario') or 'normal'}; variants {spec.get('variants') or {}}.",
+            f"Each run's budget is {spec.get('budget', 0) * CONTROL_DT / 60:.1f} simulated minutes "
+            f"of experience ({spec.get('budget', 0) / PAPER_MDGPS_STEPS:.1%} of the paper's "
+            f"{PAPER_MDGPS_STEPS:,}-step MDGPS schedule, zoo_configs/mdgps.yml).",
             "",
         ]
     if manifest.get("reference"):
@@ -178,8 +185,9 @@ def summarize(
             "",
         ]
     if manifest.get("elapsed_s"):
-        header += [f"Whole benchmark: {manifest['elapsed_s']:.0f} s ({manifest.get('machine')}).",
-                   ""]
+        header += [f"Whole benchmark: {manifest['elapsed_s']:.0f} s ({manifest.get('machine')}). "
+                   "Train times are wall-clock seconds without the evaluations; they follow the "
+                   "machine's load, so compare them within one benchmark only.", ""]
     text = "\n".join(header) + "\n## Summary\n\n" + table + "\n## Learning curves (m)\n\n"
     text += curve_table + "\n![learning curves](learning_curves.png)\n"
     (out / "summary.md").write_text(text)

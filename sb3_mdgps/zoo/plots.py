@@ -15,15 +15,14 @@ from sb3_mdgps.zoo.curves import AlgoSummary, on_grid  # noqa: E402
 
 
 def _band(ax: plt.Axes, summary: AlgoSummary, x: str, color: str) -> None:
-    xs_all = np.concatenate([getattr(c, x) for c in summary.curves]).astype(np.float64)
-    grid = np.linspace(xs_all.min(), xs_all.max(), 200)
+    # mean +- std over the range every seed covers; each seed's own line goes beyond it
+    lo = max(float(getattr(c, x)[0]) for c in summary.curves)
+    hi = min(float(getattr(c, x)[-1]) for c in summary.curves)
+    grid = np.linspace(lo, max(lo, hi), 200)
     values = on_grid(summary.curves, grid, x)
-    ok = np.isfinite(values).any(axis=0)
-    with np.errstate(all="ignore"):
-        mean = np.nanmean(values[:, ok], axis=0)
-        std = np.nanstd(values[:, ok], axis=0)
-    ax.plot(grid[ok], mean, color=color, label=f"{summary.algo} ({len(summary.curves)} seeds)")
-    ax.fill_between(grid[ok], mean - std, mean + std, color=color, alpha=0.2)
+    mean, std = values.mean(axis=0), values.std(axis=0)
+    ax.plot(grid, mean, color=color, label=f"{summary.algo} ({len(summary.curves)} seeds)")
+    ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
     for c in summary.curves:
         ax.plot(getattr(c, x), c.mean, color=color, alpha=0.35, lw=0.8, marker=".", ms=3)
 
