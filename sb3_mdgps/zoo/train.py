@@ -96,6 +96,29 @@ def eval_scenario(env_id: str, name: str | None) -> EvalScenario:
     return EvalScenario("default", {}, env_id)
 
 
+def check_eval_env(scenario: EvalScenario, env_kwargs: dict[str, Any]) -> None:
+    """Make sure the harness can evaluate on this env (it needs ``info["com"]`` and the
+    control period), so a run does not fail at its first evaluation."""
+    import gymnasium as gym
+
+    from sb3_mdgps.evaluation.harness import control_dt
+
+    env = gym.make(scenario.env_id, **{**scenario.env_kwargs, **env_kwargs})
+    try:
+        _, info = env.reset(seed=0)
+        if "com" not in info:
+            raise ConfigError(
+                f"--eval-freq needs the harness, which reads the centre of mass from "
+                f"info['com']; {scenario.env_id} does not provide it (info keys: {sorted(info)})"
+            )
+        try:
+            control_dt(env)
+        except AttributeError as exc:
+            raise ConfigError(f"--eval-freq needs the harness: {exc}") from None
+    finally:
+        env.close()
+
+
 def build_model(config: RunConfig, venv: VecEnv, options: TrainOptions) -> BaseAlgorithm:
     """The algorithm on ``venv``; a constructor's complaint becomes a :class:`ConfigError`."""
     try:
@@ -161,6 +184,9 @@ def train(options: TrainOptions, extra_callbacks: Sequence[BaseCallback] = ()) -
         raise ConfigError(f"cannot make {options.env} with {config.env_kwargs}: {exc}") from exc
     try:
         model = build_model(config, venv, options)
+        if options.eval_freq:
+            check_eval_env(eval_scenario(options.env, options.eval_scenario),
+                           agent_env_kwargs(config))
         paths = create_run(options.log_folder, options.algo, options.env)
         paths.config.write_text(yaml.safe_dump(config.raw, sort_keys=True))
         paths.args.write_text(yaml.safe_dump(options.to_yaml(), sort_keys=True))

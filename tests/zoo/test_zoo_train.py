@@ -86,6 +86,7 @@ def test_fresh_run_has_the_zoo_layout(tmp_path):
         ({"env_kwargs": {"mass": -1.0}}, "mass must be > 0"),
         ({"eval_freq": 10, "eval_scenario": "hilly"}, "eval scenarios are SuperBall-v0 presets"),
         ({"save_freq": -1}, "save_freq must be an integer >= 0"),
+        ({"eval_freq": 10}, r"does not provide it \(info keys: \['distance', 'state'\]\)"),
     ],
 )
 def test_bad_config_or_options_write_nothing(tmp_path, kw, message):
