@@ -40,7 +40,8 @@ class BoundaryCheckpointCallback(BaseCallback):
         self.save_replay_buffer = bool(save_replay_buffer)
         self._last_saved = -1
 
-    def _init_callback(self) -> None:
+    def _on_training_start(self) -> None:
+        # (num_timesteps is the model's from here on; in _init_callback it is still 0)
         self._last_saved = self.num_timesteps
         self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
 
@@ -143,10 +144,9 @@ class HarnessEvalCallback(BaseCallback):
     def last_step(self) -> int:
         return int(self._rows["timesteps"][-1]) if self._rows["timesteps"] else -1
 
-    def _init_callback(self) -> None:
-        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
-
     def _on_training_start(self) -> None:
+        # (num_timesteps is the model's from here on; in _init_callback it is still 0)
+        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
         self._started = time.perf_counter()
         if self.last_step < self.num_timesteps:
             self.run_evaluation()  # the starting policy (step 0 of a fresh run)

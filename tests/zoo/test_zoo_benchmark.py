@@ -102,3 +102,31 @@ def test_bad_benchmark_settings_fail_before_training(tmp_path, conf_dir):
     with pytest.raises(ValueError, match=r"variants given for algos not benchmarked: \['sac'\]"):
         run_benchmark(spec, tmp_path / "b")
     assert not (tmp_path / "b" / "runs").exists()
+
+
+def test_resume_drops_evaluations_after_the_checkpoint_and_continues_them(tmp_path, conf_dir):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_mdgps.zoo.train import resume
+
+    class Crash(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 25:
+                raise RuntimeError("simulated interruption")
+            return True
+
+    opts = TrainOptions(algo="ppo", conf=str(conf_dir / "ppo.yml"), n_timesteps=32,
+                        log_folder=str(tmp_path), eval_freq=8, save_freq=16, eval_trials=1,
+                        eval_seconds=0.2, verbose=0)
+    with pytest.raises(RuntimeError, match="simulated interruption"):
+        train(opts, extra_callbacks=[Crash()])
+    paths = find_run(tmp_path, "ppo", "SuperBall-v0")
+    before = load_evaluations(paths.evaluations)
+    np.testing.assert_array_equal(before["timesteps"], [0, 8, 16, 24])
+    assert paths.checkpoints() == [16]
+    resume(tmp_path, "ppo", "SuperBall-v0")
+    after = load_evaluations(paths.evaluations)
+    # the evaluation at 24 belonged to the lost continuation: it is measured again
+    np.testing.assert_array_equal(after["timesteps"], [0, 8, 16, 24, 32])
+    np.testing.assert_array_equal(after["results"][:3], before["results"][:3])
+    assert np.all(np.diff(after["walltime"]) > 0)
