@@ -127,17 +127,17 @@ def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
     """CPU microseconds of each stage of one physics step (min of 5 repeats), mid-motion."""
     import timeit
 
+    from envs.superball import kernel
+
     world = World(physics_dt=physics_dt)
     robot = SuperBallRobot(world, NORMAL)
     robot.place_on_face(0)
     robot.set_motor_targets(action_to_motor_angles(_actions(1)[0], NORMAL))
     world.step_for(0.5)
-    net, rest = robot._net, robot.rest_lengths
-    raw = robot._read()
-    stacked = net.stacked(raw)
-    ha = stacked[6:, :3]
-    d, length, rate = net.cables(stacked)
-    n = d / length[:, None]
+    net, rest, consts = robot._net, robot.rest_lengths, robot._consts
+    flat = robot._read_flat().copy()
+    rows = flat.reshape(6, 13)
+    motors, out = robot._motors.copy(), np.empty(54)
     wrenches = robot._wrenches(physics_dt)
     ids, c = robot.body_ids, world.client
 
@@ -146,22 +146,30 @@ def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
             pb.getBasePositionAndOrientation(body, physicsClientId=c)
             pb.getBaseVelocity(body, physicsClientId=c)
 
+    def fresh_read() -> np.ndarray:
+        robot._rows_version = -1  # as after a physics step
+        return robot._read_flat()
+
+    def robot_work() -> list[list[float]]:
+        robot._rows_version = -1
+        return robot._wrenches(physics_dt)
+
     stages = {
         "pybullet_reads": reads,
-        "read_to_numpy": robot._read,
-        "rod_kinematics": lambda: net.stacked(raw),
-        "cable_lengths_rates": lambda: net.cables(stacked),
-        "tensions_implicit_damping": lambda: net.step_tensions(ha, n, length, rate, rest,
-                                                               physics_dt),
-        "all_robot_python_work": lambda: robot._wrenches(physics_dt),
+        "read_to_numpy": fresh_read,
+        "compiled_kernel": lambda: kernel.physics_step(flat, motors, consts, physics_dt, out),
+        "wrenches_to_lists": out.reshape(18, 3).tolist,
+        "all_robot_python_work": robot_work,
         "pybullet_force_calls": lambda: robot._apply(wrenches),
+        # the readable numpy formulation the kernel replaces, for comparison
+        "numpy_reference_wrenches": lambda: net.wrenches(rows, rest, physics_dt),
     }
-    out = {}
+    out_us = {}
     for name, fn in stages.items():
         timer = timeit.Timer(fn, timer=time.process_time)
-        out[name] = round(min(timer.repeat(number=number, repeat=5)) / number * 1e6, 2)
+        out_us[name] = round(min(timer.repeat(number=number, repeat=5)) / number * 1e6, 2)
     world.close()
-    return out
+    return out_us
 
 
 def main() -> None:

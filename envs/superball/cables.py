@@ -52,6 +52,28 @@ def cable_tension(
     return np.maximum(spring + damp, 0.0)
 
 
+def motor_step(
+    rest: np.ndarray,
+    target: np.ndarray,
+    tension: np.ndarray,
+    cable_speed: float,
+    tension_cap: float,
+    spool_length_per_rad: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The motor law for one physics step (reference: NTRT's motor model), vectorised over
+    the 12 motors: new actuated rest lengths (m) and motor velocities (rad/s).
+
+    Each rest length moves towards its target at ``cable_speed``; a motor does not reel in
+    (shorten its cable) while that cable's tension exceeds ``tension_cap``.  The spool model
+    ``L0 = L0(0) - spool theta`` turns the rest-length change into a motor velocity.
+    """
+    step = cable_speed * dt
+    delta = np.minimum(np.maximum(target - rest, -step), step)
+    delta[(delta < 0.0) & (tension > tension_cap)] = 0.0
+    return rest + delta, delta * (-1.0 / (spool_length_per_rad * dt))
+
+
 def rod_inertia(params: SuperBallParams) -> tuple[float, float]:
     """Transverse and axial moments of inertia (kg m^2) of NTRT's solid-cylinder rod."""
     m, r, length = params.rod_mass, params.rod_radius, params.rod_length

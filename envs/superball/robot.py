@@ -2,9 +2,10 @@
 
 Paper, Section III.A: six rods held together by 24 elastic cables, 12 of them actuated by one
 motor per end cap.  The cables are not PyBullet objects: every physics step the robot reads the
-six rod states and :class:`~envs.superball.cables.CableNetwork` computes all 24 tension-only
-spring-damper forces in numpy; the robot applies, per rod, one net force at the centre of mass
-and one torque (12 PyBullet calls instead of 48).
+six rod states and the compiled kernel of :mod:`envs.superball.kernel` (the math of
+:class:`~envs.superball.cables.CableNetwork`) computes all 24 tension-only spring-damper forces;
+the robot applies, per rod, one net force at the centre of mass and one torque (12 PyBullet
+calls instead of 48).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 import pybullet as pb
 
 from envs.superball import geometry as g
+from envs.superball import kernel as kn
 from envs.superball.cables import ANG, LIN, POS, QUAT, CableNetwork, cable_tension, rod_inertia
 from envs.superball.params import NORMAL, SuperBallParams
 from envs.superball.state import build_state
@@ -83,13 +85,21 @@ class SuperBallRobot:
         self._client = world.client
         self._net = CableNetwork(params)
         self._h = self._net.half_length
+        self._consts = kn.KernelConstants.build(self._net, params).buffer
         self._body_ids = self._create_bodies()
-        self._rest = np.empty(g.N_CABLES)
-        self._target = np.empty(g.N_ACTUATED)
-        self._motor_vel = np.zeros(g.N_ACTUATED)
-        self._last_tension = np.zeros(g.N_CABLES)
-        self._max_tension = 0.0
-        self._motors_idle = False
+        # Motor state in one buffer the kernel updates in place; named views into it.
+        self._motors = np.zeros(kn.MOTOR_BUFFER)
+        self._rest = self._motors[kn.REST]
+        self._target = self._motors[kn.TARGET]
+        self._motor_vel = self._motors[kn.MOTOR_VEL]
+        self._last_tension = self._motors[kn.TENSION]
+        self._out = np.empty(9 * g.N_RODS)  # the kernel's wrenches, (18, 3) flat
+        self._out_rows = self._out.reshape(3 * g.N_RODS, 3)
+        # The last rod read (flat) and the world's state_version it was taken at: PyBullet's
+        # state changes only through World.step/restore_state and this robot's teleports, so
+        # a read stays valid until one of them (saves the reads after a control step).
+        self._flat_rows = np.empty(13 * g.N_RODS)
+        self._rows_version = -1
         self.reset_motors(np.full(g.N_ACTUATED, params.initial_motor_angle))
         world.add_robot(self)
 
@@ -150,15 +160,15 @@ class SuperBallRobot:
         self._rest[g.N_ACTUATED :] = self.params.passive_rest_length
         self._target[:] = self._rest[: g.N_ACTUATED]
         self._motor_vel[:] = 0.0
-        self._motors_idle = True
+        self._motors[kn.IDLE] = 1.0
         self._last_tension[:] = 0.0
-        self._max_tension = 0.0
+        self._motors[kn.MAX_TENSION] = 0.0
 
     def set_motor_targets(self, theta: np.ndarray) -> None:
         """Command motor angles (12,) rad, clipped to [motor_min_angle, motor_max_angle]."""
         theta = self._check_angles(theta)
         self._target[:] = self.params.angle_to_rest_length(theta)
-        self._motors_idle = False
+        self._motors[kn.IDLE] = 0.0
 
     def _check_angles(self, theta: np.ndarray, clip: bool = True) -> np.ndarray:
         """Validate (12,) angles; clip to the command range, or require the spool range."""
@@ -207,39 +217,35 @@ class SuperBallRobot:
     @property
     def max_tension_since_reset(self) -> float:
         """Largest applied cable tension (N) over the physics steps since the last reset."""
-        return self._max_tension
-
-    def _update_motors(self, dt: float) -> None:
-        """Move actuated rest lengths towards their targets at ``cable_speed``; a motor does
-        not reel in (shorten its cable) while that cable's tension exceeds ``tension_cap``."""
-        if self._motors_idle:  # every motor at its target: nothing moves
-            return
-        rest = self._rest[: g.N_ACTUATED]
-        step = self.params.cable_speed * dt
-        delta = np.minimum(np.maximum(self._target - rest, -step), step)
-        delta[(delta < 0.0) & (self._last_tension[: g.N_ACTUATED] > self.params.tension_cap)] = 0.0
-        rest += delta
-        # dL0 = -spool * dtheta
-        self._motor_vel[:] = delta * (-1.0 / (self.params.spool_length_per_rad * dt))
-        self._motors_idle = not delta.any() and bool((rest == self._target).all())
+        return float(self._motors[kn.MAX_TENSION])
 
     # ------------------------------------------------------------------ state reads
-    def _read(self) -> np.ndarray:
-        """Rod rows (6, 13): columns POS, LIN, QUAT (xyzw), ANG of :mod:`~envs.superball.cables`."""
+    def _read_flat(self) -> np.ndarray:
+        """Rod rows (6, 13) flattened (78,); read from PyBullet only if the world changed
+        since the last read (treat as read-only)."""
+        version = self.world.state_version
+        if version == self._rows_version:
+            return self._flat_rows
         c, pose, vel = self._client, pb.getBasePositionAndOrientation, pb.getBaseVelocity
         flat: list[float] = []
         for body in self._body_ids:
             pos, orn = pose(body, physicsClientId=c)
             lin, ang = vel(body, physicsClientId=c)
-            flat += pos
-            flat += lin
-            flat += orn
-            flat += ang
-        return np.array(flat).reshape(g.N_RODS, 13)
+            flat += pos + lin + orn + ang  # one extend: cheaper than four
+        self._flat_rows = np.fromiter(flat, np.float64, 13 * g.N_RODS)
+        self._rows_version = version
+        return self._flat_rows
+
+    def _read(self) -> np.ndarray:
+        """Rod rows (6, 13): columns POS, LIN, QUAT (xyzw), ANG of :mod:`~envs.superball.cables`
+        (read-only)."""
+        return self._read_flat().reshape(g.N_RODS, 13)
 
     def _nodes(self) -> np.ndarray:
         """Node positions and velocities (12, 6), world frame."""
-        return self._net.nodes(self._net.stacked(self._read()))
+        out = np.empty((g.N_NODES, 6))
+        kn.node_states(self._read_flat(), self._consts, out)
+        return out
 
     def node_positions(self) -> np.ndarray:
         """Rod-end positions (12, 3), world frame, m."""
@@ -292,14 +298,12 @@ class SuperBallRobot:
         self._apply(self._wrenches(dt))
 
     def _wrenches(self, dt: float) -> list[list[float]]:
-        """Update the motors and return :meth:`CableNetwork.wrenches`' rows as lists."""
-        self._update_motors(dt)
-        tension, wrenches = self._net.wrenches(self._read(), self._rest, dt)
-        self._last_tension = tension
-        tmax = tension.max()
-        if tmax > self._max_tension:
-            self._max_tension = float(tmax)
-        return wrenches.tolist()
+        """Update the motors and return :meth:`CableNetwork.wrenches`' rows (18, 3) as lists
+        (one compiled call, :func:`envs.superball.kernel.physics_step`)."""
+        info = kn.physics_step(self._read_flat(), self._motors, self._consts, dt, self._out)
+        if info != 0:
+            raise FloatingPointError(f"implicit cable damping: Cholesky failed (info={info})")
+        return self._out_rows.tolist()
 
     def _apply(self, wrenches: list[list[float]]) -> None:
         """Apply :meth:`_wrenches`' output: 12 PyBullet calls."""
@@ -331,6 +335,7 @@ class SuperBallRobot:
             # w = a x (v1 - v0) / (2h): the spin about the axis is not observable from nodes
             ang = np.cross(axes, e1 - e0) / (2.0 * self._h)
         c = self._client
+        self._rows_version = -1  # teleported: the cached read is stale
         for i, body in enumerate(self._body_ids):
             pb.resetBasePositionAndOrientation(
                 body, centres[i].tolist(), quats[i].tolist(), physicsClientId=c
@@ -375,6 +380,7 @@ class SuperBallRobot:
         what the robot touched before.  Lifting the rods clear and running collision
         detection drops them (the rods are left lifted)."""
         c = self._client
+        self._rows_version = -1  # teleported: the cached read is stale
         for body in self._body_ids:
             pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
             pb.resetBasePositionAndOrientation(
@@ -388,7 +394,8 @@ class SuperBallRobot:
         return {
             "rest": self._rest.copy(), "target": self._target.copy(),
             "motor_vel": self._motor_vel.copy(), "last_tension": self._last_tension.copy(),
-            "max_tension": self._max_tension, "motors_idle": self._motors_idle,
+            "max_tension": float(self._motors[kn.MAX_TENSION]),
+            "motors_idle": bool(self._motors[kn.IDLE]),
         }
 
     def set_internal_state(self, s: dict[str, Any]) -> None:
@@ -396,6 +403,6 @@ class SuperBallRobot:
         self._rest[:] = s["rest"]
         self._target[:] = s["target"]
         self._motor_vel[:] = s["motor_vel"]
-        self._last_tension = s["last_tension"].copy()
-        self._max_tension = s["max_tension"]
-        self._motors_idle = s["motors_idle"]
+        self._last_tension[:] = s["last_tension"]
+        self._motors[kn.MAX_TENSION] = s["max_tension"]
+        self._motors[kn.IDLE] = float(s["motors_idle"])

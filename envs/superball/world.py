@@ -100,6 +100,9 @@ class World:
         self.physics_dt = float(physics_dt)
         self.gui = bool(gui)
         self.time = 0.0
+        #: Changes whenever the World changes PyBullet's state (each step, each restore):
+        #: robots keep a rod read while it is unchanged.
+        self.state_version = 0
         self.robots: list[SuperBallRobot] = []
         self._heightfield: _Heightfield | None = None
         self._slope = {"uphill": SLOPE, "downhill": -SLOPE}.get(terrain, 0.0)
@@ -190,6 +193,7 @@ class World:
         for robot in self.robots:
             robot.pre_step(dt)
         pb.stepSimulation(physicsClientId=self.client)
+        self.state_version += 1
         self.time += dt
 
     def step_for(self, seconds: float) -> int:
@@ -222,6 +226,7 @@ class World:
         for robot in self.robots:
             robot.drop_contacts()
         pb.restoreState(stateId=sid, physicsClientId=self.client)
+        self.state_version += 1
         self.time = t
         for robot, s in zip(self.robots, robots, strict=True):
             robot.set_internal_state(s)

@@ -7,7 +7,8 @@ import pybullet as pb
 import pytest
 
 from envs.superball import geometry as g
-from envs.superball.cables import CableNetwork, cable_tension
+from envs.superball import kernel
+from envs.superball.cables import CableNetwork, cable_tension, motor_step
 from envs.superball.equilibrium import settled_configuration
 from envs.superball.params import HEAVY, NORMAL
 from envs.superball.robot import SuperBallRobot
@@ -181,6 +182,91 @@ def test_default_step_is_within_spring_stability_limit():
         assert 80.0 < omega < 200.0
         assert omega * DEFAULT_PHYSICS_DT < 2.0 / 1.5
     world.close()
+
+
+# ---------------------------------------------------------------------- the compiled kernel
+def _random_rows(rng: np.random.Generator, params=NORMAL) -> np.ndarray:
+    """Rod rows (6, 13) of a random near-icosahedral pose in random motion."""
+    nodes = g.nominal_nodes(params.rod_length) * rng.uniform(0.8, 1.0)
+    centres, quats = SuperBallRobot._poses_from_nodes(nodes + rng.normal(0.0, 0.05, (12, 3)))
+    return np.concatenate([centres, rng.normal(0.0, 1.0, (6, 3)), quats,
+                           rng.normal(0.0, 2.0, (6, 3))], axis=1)
+
+
+@pytest.mark.parametrize("params", [NORMAL, HEAVY, NORMAL.replace(cable_damping=0.0)],
+                         ids=["normal", "heavy", "undamped"])
+def test_kernel_equals_the_numpy_cable_network(params):
+    """The compiled step reproduces CableNetwork.wrenches (the readable reference) to
+    round-off on random states, slack cables included, and records tensions and their max."""
+    rng = np.random.default_rng(7)
+    net = CableNetwork(params)
+    consts = kernel.KernelConstants.build(net, params).buffer
+    slack_seen = 0
+    for _ in range(50):
+        rows = _random_rows(rng, params)
+        rest = np.concatenate([rng.uniform(params.min_rest_length, params.max_rest_length, 12),
+                               np.full(12, params.passive_rest_length)])
+        dt = rng.uniform(1e-3, 0.015)
+        motors = np.zeros(kernel.MOTOR_BUFFER)
+        motors[kernel.REST], motors[kernel.IDLE], motors[kernel.MAX_TENSION] = rest, 1.0, 50.0
+        out = np.empty(54)
+        assert kernel.physics_step(rows.ravel(), motors, consts, dt, out) == 0
+        tension, wrench = net.wrenches(rows, rest, dt)
+        np.testing.assert_allclose(motors[kernel.TENSION], tension, rtol=0,
+                                   atol=1e-12 * np.abs(tension).max())
+        np.testing.assert_allclose(out.reshape(18, 3), wrench, rtol=0,
+                                   atol=1e-12 * np.abs(wrench).max())
+        assert motors[kernel.MAX_TENSION] == max(50.0, motors[kernel.TENSION].max())
+        np.testing.assert_array_equal(motors[kernel.REST], rest)  # idle motors do not move
+        slack_seen += int((tension == 0).sum())
+    assert slack_seen > 0  # the random states did exercise slack cables
+
+
+def test_kernel_motor_update_equals_the_numpy_motor_law():
+    """Bit-for-bit the reference motor law, including the tension cap, and idle detection."""
+    rng = np.random.default_rng(3)
+    p = NORMAL
+    for _ in range(20):
+        motors = np.zeros(kernel.MOTOR_BUFFER)
+        motors[kernel.REST] = rng.uniform(0.6, 0.95, 24)
+        motors[kernel.TARGET] = np.where(rng.random(12) < 0.3, motors[:12],
+                                         rng.uniform(0.6, 0.95, 12))
+        motors[kernel.TENSION] = rng.uniform(0.0, 2 * p.tension_cap, 24)
+        before = motors.copy()
+        rest, vel = motor_step(before[:12], before[kernel.TARGET], before[kernel.TENSION][:12],
+                               p.cable_speed, p.tension_cap, p.spool_length_per_rad, 0.01)
+        kernel.motor_update(motors, p.cable_speed, p.tension_cap, p.spool_length_per_rad, 0.01)
+        np.testing.assert_array_equal(motors[:12], rest)
+        np.testing.assert_array_equal(motors[kernel.MOTOR_VEL], vel)
+        np.testing.assert_array_equal(motors[12:24], before[12:24])  # passive cables fixed
+        idle = (vel == 0).all() and (rest == before[kernel.TARGET]).all()
+        assert motors[kernel.IDLE] == float(idle)
+    motors[kernel.TARGET] = motors[:12]  # at target: the next update marks the motors idle
+    kernel.motor_update(motors, p.cable_speed, p.tension_cap, p.spool_length_per_rad, 0.01)
+    assert motors[kernel.IDLE] == 1.0 and (motors[kernel.MOTOR_VEL] == 0).all()
+
+
+def test_kernel_cholesky_matches_numpy_and_reports_indefinite():
+    rng = np.random.default_rng(5)
+    m = rng.normal(size=(24, 24))
+    a = m @ m.T + 24 * np.eye(24)
+    b = rng.normal(size=24)
+    x, factor = b.copy(), a.copy()
+    assert kernel.cholesky_solve(factor, x) == 0
+    np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-12)
+    np.testing.assert_allclose(np.tril(factor), np.linalg.cholesky(a), rtol=1e-12, atol=1e-14)
+    a[3, 3] = -1.0  # first non-positive pivot at order 4, as LAPACK's info
+    assert kernel.cholesky_solve(a.copy(), b.copy()) == 4
+
+
+def test_kernel_node_states_equal_the_numpy_nodes():
+    rng = np.random.default_rng(11)
+    net = CableNetwork(NORMAL)
+    consts = kernel.KernelConstants.build(net, NORMAL).buffer
+    rows = _random_rows(rng)
+    out = np.empty((12, 6))
+    kernel.node_states(rows.ravel(), consts, out)
+    np.testing.assert_allclose(out, net.nodes(net.stacked(rows)), rtol=0, atol=1e-14)
 
 
 # ---------------------------------------------------------------------- cables on the robot
