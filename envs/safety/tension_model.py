@@ -22,10 +22,11 @@ blocks with a fixed incidence tensor.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from envs.superball.actions import action_to_rest_lengths
 from envs.superball.geometry import (
@@ -58,6 +59,13 @@ _PREDICTOR_TOL = 1e-9
 #: Rest-length step (m) of the finite differences for the predictor's second derivatives.
 _FD_STEP = 1e-3
 _MAX_BACKTRACKS = 30
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    # Scanning the loaded libraries costs about 10 ms, which would dominate a single-setting
+    # solve; limiting through a kept controller costs microseconds.
+    return ThreadpoolController()
 
 
 @dataclass(frozen=True)
@@ -167,7 +175,7 @@ class TensionModel:
         residual = np.empty(n)
         iterations = np.empty(n, dtype=np.int64)
         # Many tiny matrix products: BLAS threads only add contention here.
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas_controller().limit(limits=1, user_api="blas"):
             for start in range(0, n, self.chunk_size):
                 sl = slice(start, min(start + self.chunk_size, n))
                 q = self._initial_guess(rest[sl])
