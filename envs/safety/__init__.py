@@ -1,10 +1,12 @@
 """Kinematic safety constraint of SUPERball (paper, Section IV.A).
 
 A database of motor settings whose gravity-free equilibrium cable tensions all stay below a
-limit, and a projector that replaces a commanded action by its nearest (L1) safe setting.
+limit, a check of a commanded action's tensions, and a projector that passes a safe command
+through and replaces an unsafe one by its nearest (L1) safe setting.
 """
 
 from envs.safety.builder import build_safe_set
+from envs.safety.check import TensionCheck
 from envs.safety.defaults import (
     DEFAULT_SIZE,
     default_cache_dir,
@@ -21,6 +23,7 @@ __all__ = [
     "SafeActionProjector",
     "SafeSet",
     "SafeSetError",
+    "TensionCheck",
     "TensionModel",
     "build_safe_set",
     "default_cache_dir",

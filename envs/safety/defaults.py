@@ -4,16 +4,22 @@ The cache directory is ``$SB3_MDGPS_CACHE`` if set, else ``~/.cache/sb3_mdgps``.
 set is named by a hash of everything it depends on (the model parameters, the tension limit,
 the seed and the size), so changing any of them builds a new set instead of reusing an old one;
 a cached file that fails its checks is refused, never silently used or overwritten.
+
+Projectors on cached sets are shared: :func:`load_default_projector` returns one read-only
+projector per set file and settings, so the many envs of one process pay its index build
+(about 2 s at the default size) once.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 from pathlib import Path
 
 from envs.safety.builder import build_safe_set
+from envs.safety.check import TensionCheck
 from envs.safety.projector import SafeActionProjector
 from envs.safety.safe_set import SafeSet, load_safe_set, model_params
 from envs.superball.params import NORMAL, SuperBallParams
@@ -22,6 +28,8 @@ from envs.superball.params import NORMAL, SuperBallParams
 DEFAULT_SIZE = 100_000
 DEFAULT_SEED = 0
 CACHE_ENV_VAR = "SB3_MDGPS_CACHE"
+#: Distinct (set file, settings) projectors kept alive per process.
+_SHARED_PROJECTORS = 8
 
 
 def default_cache_dir() -> Path:
@@ -72,8 +80,42 @@ def load_default_projector(
     cache_dir: str | os.PathLike | None = None,
     progress: bool = True,
     method: str = "ivf",
+    check_tensions: bool = True,
 ) -> SafeActionProjector:
-    """Projector on the default set for ``params`` (limit ``params.safe_tension_limit``)."""
-    safe = load_default_safe_set(params, size=size, seed=seed, tension_limit=tension_limit,
-                                 cache_dir=cache_dir, progress=progress)
-    return SafeActionProjector(safe.actions, method=method, seed=seed)
+    """Projector on the default set for ``params`` (limit ``params.safe_tension_limit``).
+
+    With ``check_tensions`` (the default) safe commands pass through untouched
+    (:class:`~envs.safety.check.TensionCheck`).  The projector is shared: the same object
+    comes back for the same set file (path and modification time) and settings.
+    """
+    if method not in ("ivf", "exact"):
+        raise ValueError(f"method must be 'ivf' or 'exact', got {method!r}")
+    limit = params.safe_tension_limit if tension_limit is None else float(tension_limit)
+    path = default_set_path(params, size, seed, limit, cache_dir)
+    if not path.is_file():
+        load_default_safe_set(params, size=size, seed=seed, tension_limit=limit,
+                              cache_dir=cache_dir, progress=progress)
+    stat = path.stat()
+    # Only the model's parameters matter, so robots that share a set share its projector.
+    model_key = tuple(sorted(model_params(params).items()))
+    return _shared_projector(str(path.resolve()), stat.st_mtime_ns, stat.st_size, model_key,
+                             limit, int(seed), method, bool(check_tensions))
+
+
+@functools.lru_cache(maxsize=_SHARED_PROJECTORS)
+def _shared_projector(
+    path: str,
+    mtime_ns: int,
+    nbytes: int,
+    model_key: tuple[tuple[str, float], ...],
+    tension_limit: float,
+    seed: int,
+    method: str,
+    check_tensions: bool,
+) -> SafeActionProjector:
+    # The file's time stamp and size are in the key so that a replaced file is read (and
+    # checked) again rather than served from memory.
+    params = SuperBallParams().replace(**dict(model_key))
+    safe = load_safe_set(path, params, tension_limit)
+    check = TensionCheck(params, tension_limit=tension_limit) if check_tensions else None
+    return SafeActionProjector(safe.actions, check=check, method=method, seed=seed)

@@ -1,4 +1,9 @@
-"""Replace a commanded action by its nearest safe action under the L1 norm (Section IV.A).
+"""Replace an unsafe commanded action by its nearest safe action under the L1 norm (Sec. IV.A).
+
+With a :class:`~envs.safety.check.TensionCheck`, a command whose static tensions are below
+the limit passes through untouched and only an unsafe one is replaced by its nearest member
+of the set; without one, every command is replaced by its nearest member.  Either way a
+result projects onto itself (idempotence), and single and batched queries agree.
 
 The paper looks the nearest safe setting up with FLANN's approximate search in about 200 us.
 In 12 dimensions an exact k-d tree query costs milliseconds once the database holds a million
@@ -19,6 +24,7 @@ import numpy as np
 from sklearn.cluster import MiniBatchKMeans
 from sklearn.neighbors import NearestNeighbors
 
+from envs.safety.check import TensionCheck
 from envs.superball.geometry import N_ACTUATED
 
 #: Cells scanned per query by the inverted file.
@@ -28,9 +34,13 @@ _KMEANS_SAMPLE_PER_CELL = 50
 
 
 class SafeActionProjector:
-    """Nearest safe action (L1) in a fixed set of safe actions.
+    """Safe action nearest (L1) to a command: itself if it is safe, else a member of the set.
+
+    Read-only after construction, so one projector can serve many envs.
 
     :param safe_actions: (N, 12) safe actions in [-1, 1].
+    :param check: the tension check that lets safe commands through; ``None``: every command
+        goes to its nearest member.
     :param method: ``"ivf"`` (approximate, fast) or ``"exact"``.
     :param n_cells: IVF: number of cells, default 2 sqrt(N).
     :param n_probe: IVF: cells scanned per query.
@@ -41,6 +51,7 @@ class SafeActionProjector:
         self,
         safe_actions: np.ndarray,
         *,
+        check: TensionCheck | None = None,
         method: str = "ivf",
         n_cells: int | None = None,
         n_probe: int = DEFAULT_N_PROBE,
@@ -55,13 +66,19 @@ class SafeActionProjector:
             raise ValueError(f"method must be 'ivf' or 'exact', got {method!r}")
         if (n_cells is not None and n_cells < 1) or n_probe < 1:
             raise ValueError(f"n_cells and n_probe must be >= 1, got {n_cells}, {n_probe}")
+        if check is not None and not isinstance(check, TensionCheck):
+            raise TypeError(f"check must be a TensionCheck or None, got {type(check).__name__}")
         self.method = method
+        self.check = check
         self.points = np.ascontiguousarray(points, dtype=np.float32)
         if method == "exact":
             self._nn = NearestNeighbors(n_neighbors=1, algorithm="kd_tree", metric="manhattan")
             self._nn.fit(self.points)
         else:
             self._build_ivf(n_cells, n_probe, seed)
+        for arr in vars(self).values():  # shared between envs: nothing may write to it
+            if isinstance(arr, np.ndarray):
+                arr.flags.writeable = False
 
     @property
     def size(self) -> int:
@@ -69,28 +86,40 @@ class SafeActionProjector:
 
     # --- queries ------------------------------------------------------------------------
     def project(self, action: np.ndarray) -> tuple[np.ndarray, float]:
-        """Nearest safe action to ``action`` (12,) and the L1 distance moved."""
-        q = self._check(action, batch=False)
-        if self.method == "exact":
-            dist, idx = self._nn.kneighbors(q[None].astype(np.float32))
-            return self.points[idx[0, 0]].astype(np.float64), float(dist[0, 0])
-        i, d = self._ivf_query(q.astype(np.float32))
+        """Safe action for ``action`` (12,) and the L1 distance moved (0 if it was safe)."""
+        q = self._validate(action, batch=False)
+        if self.check is not None and self.check.is_safe(q[None])[0]:
+            return q.copy(), 0.0
+        i, d = self._nearest(q)
         return self.points[i].astype(np.float64), d
 
     def project_batch(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest safe actions (B, 12) to ``actions`` (B, 12) and the L1 distances (B,)."""
-        q = self._check(actions, batch=True).astype(np.float32)
+        """Safe actions (B, 12) for ``actions`` (B, 12) and the L1 distances moved (B,);
+        row by row the same answers as :meth:`project`."""
+        q = self._validate(actions, batch=True)
+        out, dist = q.copy(), np.zeros(q.shape[0])
+        unsafe = np.arange(q.shape[0])
+        if self.check is not None and q.shape[0]:
+            unsafe = np.flatnonzero(~self.check.is_safe(q))
+        if unsafe.size == 0:
+            return out, dist
         if self.method == "exact":
-            dist, idx = self._nn.kneighbors(q)
-            return self.points[idx[:, 0]].astype(np.float64), dist[:, 0].astype(np.float64)
-        out = np.empty(q.shape[0], dtype=np.int64)
-        dist = np.empty(q.shape[0])
-        for k, row in enumerate(q):
-            out[k], dist[k] = self._ivf_query(row)
-        return self.points[out].astype(np.float64), dist
+            d, idx = self._nn.kneighbors(q[unsafe].astype(np.float32))
+            out[unsafe], dist[unsafe] = self.points[idx[:, 0]], d[:, 0]
+        else:
+            for k in unsafe:
+                i, dist[k] = self._ivf_query(q[k].astype(np.float32))
+                out[k] = self.points[i]
+        return out, dist
 
     # --- internals ----------------------------------------------------------------------
-    def _check(self, x: np.ndarray, batch: bool) -> np.ndarray:
+    def _nearest(self, q: np.ndarray) -> tuple[int, float]:
+        if self.method == "exact":
+            dist, idx = self._nn.kneighbors(q[None].astype(np.float32))
+            return int(idx[0, 0]), float(dist[0, 0])
+        return self._ivf_query(q.astype(np.float32))
+
+    def _validate(self, x: np.ndarray, batch: bool) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
         want = "(B, 12)" if batch else "(12,)"
         if (batch and (a.ndim != 2 or a.shape[1] != N_ACTUATED)) or (
@@ -98,6 +127,8 @@ class SafeActionProjector:
             raise ValueError(f"action must have shape {want}, got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains non-finite values: {a}")
+        if np.any(np.abs(a) > 1.0):
+            raise ValueError(f"action must lie in [-1, 1], got extremes {a.min():g}, {a.max():g}")
         return a
 
     def _build_ivf(self, n_cells: int | None, n_probe: int, seed: int) -> None:

@@ -10,6 +10,7 @@ import pytest
 from envs.safety import (
     SafeActionProjector,
     SafeSetError,
+    TensionCheck,
     TensionModel,
     build_safe_set,
     load_default_projector,
@@ -283,7 +284,7 @@ def test_projection_is_a_member_and_idempotent(projector, small_set):
         assert moved_again == 0.0
 
 
-def test_safe_action_passes_untouched(projector, small_set):
+def test_members_project_onto_themselves(projector, small_set):
     for a in small_set.actions[:10].astype(np.float64):
         p, moved = projector.project(a)
         np.testing.assert_array_equal(p, a)
@@ -310,6 +311,104 @@ def test_batch_matches_single_queries(projector):
         assert m == pytest.approx(mb[k])
 
 
+# --- tension check: safe commands pass, unsafe ones go to the set -------------------------
+@pytest.fixture(scope="module")
+def check() -> TensionCheck:
+    return TensionCheck(NORMAL, tension_limit=LIMIT)
+
+
+@pytest.fixture(scope="module", params=["ivf", "exact"])
+def checked(request, small_set, check) -> SafeActionProjector:
+    return SafeActionProjector(small_set.actions, check=check, method=request.param, n_cells=6)
+
+
+def test_check_decides_as_the_builder(check, small_set, model):
+    """Every member is safe, and on fresh candidates the check keeps exactly what the
+    builder's screening keeps."""
+    from envs.safety.builder import SCREEN_TOL, sample_batch, screen
+
+    assert check.is_safe(small_set.actions).all()
+    cand = sample_batch(9, 0, 256)
+    _, kept, _ = screen(TensionModel(NORMAL, tol=SCREEN_TOL), cand, LIMIT)
+    np.testing.assert_array_equal(check.is_safe(cand), kept)
+    assert 0 < kept.sum() < kept.size
+    # The relaxed corner carries about 233 N, the contracted one more than the limit.
+    t = check.max_tensions(np.array([-np.ones(12), np.ones(12)]))
+    assert t[0] == pytest.approx(233.5, abs=0.5) and t[1] > LIMIT
+    np.testing.assert_allclose(t, model.action_tensions(np.array([-np.ones(12), np.ones(12)]))
+                               .max(axis=1), atol=1e-3)
+
+
+def test_safe_action_off_the_set_passes_untouched(checked, check, small_set):
+    relaxed = -np.ones(12)
+    assert not _is_member(relaxed, small_set.actions)
+    p, moved = checked.project(relaxed)
+    np.testing.assert_array_equal(p, relaxed)
+    assert moved == 0.0
+    q = np.random.default_rng(12).uniform(-1, 1, size=(64, 12))
+    safe = q[check.is_safe(q)]
+    assert len(safe) >= 5
+    for a in safe:
+        p, moved = checked.project(a)
+        np.testing.assert_array_equal(p, a)
+        assert moved == 0.0
+    # Without the check the same action is replaced by a member.
+    p, moved = SafeActionProjector(small_set.actions, method="exact").project(relaxed)
+    assert _is_member(p, small_set.actions) and moved > 0.0
+
+
+def test_unsafe_action_moves_to_the_nearest_member(checked, check, small_set, model):
+    contracted = np.ones(12)
+    p, moved = checked.project(contracted)
+    assert _is_member(p, small_set.actions)
+    assert moved == pytest.approx(np.abs(p - contracted).sum(), rel=1e-6) and moved > 0
+    assert model.action_tensions(p[None]).max() < LIMIT
+    q = np.random.default_rng(13).uniform(-1, 1, size=(40, 12))
+    unsafe = q[~check.is_safe(q)]
+    assert len(unsafe) >= 10
+    brute = np.abs(small_set.actions[None].astype(np.float64) - unsafe[:, None]).sum(2).min(1)
+    for a, best in zip(unsafe, brute, strict=True):
+        p, moved = checked.project(a)
+        assert _is_member(p, small_set.actions)
+        if checked.method == "exact":
+            assert moved == pytest.approx(best, rel=1e-5)
+
+
+def test_checked_projection_is_idempotent(checked):
+    for a in np.random.default_rng(14).uniform(-1, 1, size=(30, 12)):
+        p, _ = checked.project(a)
+        again, moved = checked.project(p)
+        np.testing.assert_array_equal(again, p)
+        assert moved == 0.0
+
+
+def test_checked_batch_matches_single(checked, check):
+    q = np.random.default_rng(15).uniform(-1, 1, size=(24, 12))
+    q[0] = -1.0
+    q[1] = 1.0
+    safe = check.is_safe(q)
+    assert safe.any() and not safe.all()
+    pb, mb = checked.project_batch(q)
+    np.testing.assert_array_equal(mb == 0.0, safe)
+    for k in range(len(q)):
+        p, m = checked.project(q[k])
+        np.testing.assert_array_equal(p, pb[k])
+        assert m == pytest.approx(mb[k])
+    empty, d = checked.project_batch(np.zeros((0, 12)))
+    assert empty.shape == (0, 12) and d.shape == (0,)
+
+
+def test_check_rejects_bad_input(check):
+    with pytest.raises(ValueError, match="tension_limit"):
+        TensionCheck(NORMAL, tension_limit=0.0)
+    with pytest.raises(ValueError, match=r"\[-1, 1\].*1.5"):
+        check.max_tensions(np.full((1, 12), 1.5))
+    with pytest.raises(ValueError, match=r"\(B, 12\)"):
+        check.is_safe(np.zeros(12))
+    with pytest.raises(TypeError, match="TensionCheck"):
+        SafeActionProjector(np.zeros((3, 12)), check=LIMIT)
+
+
 def test_projector_rejects_bad_input(projector):
     with pytest.raises(ValueError, match=r"\(12,\)"):
         projector.project(np.zeros(11))
@@ -317,8 +416,15 @@ def test_projector_rejects_bad_input(projector):
         projector.project(np.full(12, np.inf))
     with pytest.raises(ValueError, match=r"\(B, 12\)"):
         projector.project_batch(np.zeros(12))
+    with pytest.raises(ValueError, match=r"\[-1, 1\].*-2"):
+        projector.project(np.r_[-2.0, np.zeros(11)])
     with pytest.raises(ValueError, match="method"):
         SafeActionProjector(np.zeros((3, 12)), method="flann")
+
+
+def test_projector_is_read_only(projector):
+    with pytest.raises(ValueError, match="read-only"):
+        projector.points[0, 0] = 0.5
 
 
 # --- default set ---------------------------------------------------------------------------
@@ -332,7 +438,17 @@ def test_default_projector_builds_once_and_caches(tmp_path, monkeypatch):
     stamp = path.stat().st_mtime_ns
     again = load_default_projector(NORMAL, size=30, tension_limit=LIMIT, progress=False)
     assert path.stat().st_mtime_ns == stamp  # loaded, not rebuilt
-    np.testing.assert_array_equal(again.points, proj.points)
+    assert again is proj  # one shared projector per set file and settings
+    assert proj.check is not None and proj.check.tension_limit == LIMIT
+    # The heavy robot's tensions are the normal one's: same set, same projector.
+    assert load_default_projector(HEAVY, size=30, tension_limit=LIMIT, progress=False) is proj
+    other = load_default_projector(NORMAL, size=30, tension_limit=LIMIT, progress=False,
+                                   method="exact")
+    assert other is not proj
+    np.testing.assert_array_equal(other.points, proj.points)
+    unchecked = load_default_projector(NORMAL, size=30, tension_limit=LIMIT, progress=False,
+                                       check_tensions=False)
+    assert unchecked.check is None
     # A different limit is a different set, never the cached one.
     assert default_set_path(NORMAL, 30, 0, 350.0) != path
     path.write_bytes(b"corrupted")
