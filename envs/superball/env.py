@@ -45,7 +45,8 @@ _RESET_OPTIONS = ("face", "condition", "snapshot")
 
 
 class ActionProjector(Protocol):
-    """What ``safe_actions`` needs: the nearest safe action (12,) and the L1 distance moved."""
+    """What ``safe_actions`` needs: the safe action for a command (12,) in [-1, 1] and the
+    L1 distance moved (0 when the command was already safe)."""
 
     def project(self, action: np.ndarray) -> tuple[np.ndarray, float]: ...
 
@@ -78,11 +79,12 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             holding its reset angle (clipped into the command range).
         velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
         physics_dt: physics step (s); ``None`` takes the world's default.
-        safe_actions: replace each action by its nearest safe action (Sec. IV.A); the
-            commanded action and the L1 distance moved are in ``info["action_projected"]``
-            and ``info["projection_distance"]``.
-        action_projector: the projector ``safe_actions`` uses; ``None`` loads
-            ``envs.safety.load_default_projector(params)``.
+        safe_actions: keep the cable tensions safe (Sec. IV.A): an action whose static
+            tensions exceed ``params.safe_tension_limit`` is replaced by its nearest (L1)
+            safe action, a safe one passes untouched; ``info["action_projected"]``,
+            ``info["action_moved"]`` and ``info["projection_distance"]`` report it.
+        action_projector: the projector ``safe_actions`` uses; ``None`` takes
+            ``envs.safety.load_default_projector(params)``, shared by the envs of a process.
         render_mode: ``None``, ``"rgb_array"`` (offscreen, camera following the robot) or
             ``"human"`` (PyBullet GUI).
         render_width, render_height: image size of ``"rgb_array"`` (pixels).
@@ -91,8 +93,9 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
     noise-free), ``distance`` (m along +x since the reset), ``com`` (world frame, m),
     ``max_tension`` (largest cable tension since the reset, N), ``face`` (the reset's ring
     face); from ``step`` also ``action_projected`` (the action after clipping and, with
-    ``safe_actions``, projection; a failed end cap's motor still ignores its entry) and
-    ``projection_distance`` (L1 distance the projection moved it; 0 without projection).
+    ``safe_actions``, projection; a failed end cap's motor still ignores its entry),
+    ``action_moved`` (whether the projection changed it) and ``projection_distance`` (the
+    L1 distance it moved; 0 without projection).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}
@@ -260,6 +263,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         info = self._info(state)
         info["action_projected"] = a.astype(np.float32)
+        info["action_moved"] = bool(projection_distance > 0.0)
         info["projection_distance"] = float(projection_distance)
         if self.render_mode == "human":
             self.render()

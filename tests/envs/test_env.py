@@ -249,7 +249,8 @@ def test_dropout_rate_matches_setting(make_env):
 @pytest.mark.parametrize("mode", ["limited", "full"])
 def test_failed_end_cap_drops_sensor_and_motor(make_env, mode):
     cap = 4
-    env = make_env(mode, "noise_0", failed_end_cap=cap)
+    # All-out pulls exceed the safe tensions: this test is about the failure, not safety.
+    env = make_env(mode, "noise_0", failed_end_cap=cap, safe_actions=False)
     index = cap  # limited: accelerometer `cap`; full: motor position `cap` (first 12 dims)
     obs0, info = env.reset(options={"face": 0})
     pull = np.ones(12, dtype=np.float32)
@@ -263,7 +264,7 @@ def test_failed_end_cap_drops_sensor_and_motor(make_env, mode):
     changed = np.abs(obs - obs0) > 1e-3
     assert changed.sum() >= (11 if mode == "limited" else 11)
     # Without the failure, the same sensor reads differently after the same pulls.
-    healthy = make_env(mode, "noise_0")
+    healthy = make_env(mode, "noise_0", safe_actions=False)
     h0, _ = healthy.reset(options={"face": 0})
     for _ in range(10):
         h, *_ = healthy.step(pull)
@@ -273,8 +274,10 @@ def test_failed_end_cap_drops_sensor_and_motor(make_env, mode):
 # --- actions and bad input -----------------------------------------------------------------
 
 
-def test_out_of_range_actions_are_clipped(make_env):
-    env = make_env("state", "noise_0")
+@pytest.mark.parametrize("safe", [False, True])
+def test_out_of_range_actions_are_clipped(make_env, safe):
+    """Actions are clipped into [-1, 1] first (and then, with safe_actions, projected)."""
+    env = make_env("state", "noise_0", safe_actions=safe)
     env.reset(options={"face": 5})
     snap = env.snapshot()
     big = np.array([3.0, -7.0] * 6, dtype=np.float32)
@@ -282,8 +285,14 @@ def test_out_of_range_actions_are_clipped(make_env):
     env.reset(options={"snapshot": snap})
     _, _, _, _, info_clip = env.step(np.clip(big, -1, 1))
     np.testing.assert_array_equal(info_big["state"], info_clip["state"])
-    np.testing.assert_array_equal(info_big["action_projected"], np.clip(big, -1, 1))
-    assert info_big["projection_distance"] == 0.0
+    np.testing.assert_array_equal(info_big["action_projected"], info_clip["action_projected"])
+    if not safe:
+        np.testing.assert_array_equal(info_big["action_projected"], np.clip(big, -1, 1))
+        assert info_big["projection_distance"] == 0.0 and not info_big["action_moved"]
+    else:  # alternate full pulls exceed the limit: moved by the L1 distance from the clip
+        moved = np.abs(info_big["action_projected"] - np.clip(big, -1, 1)).sum()
+        assert info_big["action_moved"]
+        assert info_big["projection_distance"] == pytest.approx(moved, rel=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -374,21 +383,66 @@ def test_episodes_do_not_depend_on_earlier_ones(make_env):
 
 
 def test_safe_actions_command_the_projected_action(make_env):
-    projector_module = pytest.importorskip("envs.safety.projector")
+    from envs.safety import SafeActionProjector
+
     safe_set = np.array([-np.ones(12), np.zeros(12), np.linspace(-1, 1, 12)])
-    projector = projector_module.SafeActionProjector(safe_set, method="exact")
+    projector = SafeActionProjector(safe_set, method="exact")  # no check: always to the set
     env = make_env("state", "noise_0", safe_actions=True, action_projector=projector)
-    plain = make_env("state", "noise_0")
+    plain = make_env("state", "noise_0", safe_actions=False)
     env.reset(options={"face": 1})
     plain.reset(options={"face": 1})
     action = np.full(12, 0.2, dtype=np.float32)  # nearest safe action: all zeros
     *_, info = env.step(action)
     *_, info_plain = plain.step(np.zeros(12, dtype=np.float32))
     np.testing.assert_array_equal(info["action_projected"], np.zeros(12))
+    assert info["action_moved"] and not info_plain["action_moved"]
     assert info["projection_distance"] == pytest.approx(12 * 0.2, rel=1e-6)
     np.testing.assert_array_equal(info["state"], info_plain["state"])
     with pytest.raises(ValueError, match="safe_actions is False"):
-        SuperBallEnv("state", action_projector=projector)
+        SuperBallEnv("state", action_projector=projector, safe_actions=False)
+
+
+@pytest.fixture(scope="module")
+def checked_projector():
+    """A small real safe set (400 N) whose projector lets safe commands through."""
+    from envs.safety import SafeActionProjector, TensionCheck, build_safe_set
+    from envs.superball.params import NORMAL
+
+    safe = build_safe_set(NORMAL, 20, tension_limit=400.0, seed=2, batch_size=128)
+    return SafeActionProjector(safe.actions, check=TensionCheck(NORMAL, tension_limit=400.0),
+                               method="exact")
+
+
+def test_safe_actions_pass_safe_commands_and_move_unsafe_ones(make_env, checked_projector):
+    env = make_env("state", "noise_0", safe_actions=True, action_projector=checked_projector)
+    plain = make_env("state", "noise_0", safe_actions=False)
+    members = checked_projector.points
+    for a in (-np.ones(12), np.ones(12)):
+        env.reset(options={"face": 0})
+        plain.reset(options={"face": 0})
+        *_, info = env.step(a.astype(np.float32))
+        safe = a[0] < 0  # the relaxed corner is safe (about 233 N), the contracted is not
+        assert info["action_moved"] is (not safe)
+        if safe:  # untouched: exactly the unprojected env's step
+            np.testing.assert_array_equal(info["action_projected"], a)
+            assert info["projection_distance"] == 0.0
+            *_, info_plain = plain.step(a.astype(np.float32))
+            np.testing.assert_array_equal(info["state"], info_plain["state"])
+        else:
+            assert np.any(np.all(members == info["action_projected"], axis=1))
+            assert info["projection_distance"] == pytest.approx(
+                np.abs(info["action_projected"] - a).sum(), rel=1e-6)
+
+
+def test_envs_share_the_default_projector(make_env):
+    """The default projector's index is built once per process, not once per env."""
+    first = make_env("limited", safe_actions=True)
+    second = make_env("full", "noise_0", safe_actions=True)
+    assert first._projector is not None and first._projector is second._projector
+    assert first._projector.check is not None  # safe commands pass untouched
+    first.reset(seed=0)
+    *_, info = first.step(-np.ones(12, dtype=np.float32))
+    assert not info["action_moved"] and info["projection_distance"] == 0.0
 
 
 def test_registered_episode_truncates_at_600_steps_and_returns_the_distance():
