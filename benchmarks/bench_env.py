@@ -1,8 +1,11 @@
 """Speed of one SUPERball env against the bound PyBullet itself sets.
 
-Three loops over the same fixed open-loop command sequence (seeded random actions, 10 Hz):
+Four loops over the same fixed open-loop command sequence (seeded random actions, 10 Hz):
 
-* ``env``: ``gymnasium.make("SuperBall-v0")``, one ``env.step`` a control step.
+* ``env``: ``gymnasium.make("SuperBall-v0", safe_actions=False)``, one ``env.step`` a control
+  step (the targets are on this loop).
+* ``env_safe_actions``: the same with the safe-action projection of Sec. IV.A on (for
+  information: the projection's cost is the safety benchmark's subject).
 * ``physics``: the World + robot layer alone (``set_motor_targets``, 0.1 s of physics,
   ``robot.state()``).
 * ``pybullet_bound``: per physics step only the PyBullet calls a step needs (12 state reads,
@@ -10,10 +13,12 @@ Three loops over the same fixed open-loop command sequence (seeded random action
   replayed from the same start: no Python work around them.
 
 Runs are interleaved and repeated; the figures are medians, per wall-clock second and per
-CPU second of this process (the fairer figure on a shared machine).  By default the process is
-pinned to one CPU core and BLAS to one thread.  Writes benchmarks/results/bench_env.json.
+CPU second of this process (the fairer figure on a shared machine), and each loop's ratio to
+the bound both as the ratio of the medians and as the median of the per-run ratios.  By
+default the process is pinned to one CPU core and BLAS to one thread.  Writes
+benchmarks/results/bench_env.json.
 
-    python benchmarks/bench_env.py [--runs 5] [--steps 200] [--physics-dt 0.01]
+    python benchmarks/bench_env.py [--runs 9] [--steps 200] [--physics-dt 0.01]
 """
 
 from __future__ import annotations
@@ -71,14 +76,18 @@ class _Clock:
         self.cpu = time.process_time() - self._cpu
 
 
-def bench_env(actions: np.ndarray, physics_dt: float) -> _Clock | None:
-    """Times of SuperBall-v0 over ``actions``, or None if the env is not available."""
+def bench_env(actions: np.ndarray, physics_dt: float, safe_actions: bool = False) -> _Clock | None:
+    """Times of SuperBall-v0 over ``actions``, or None if the env is not available.
+
+    The target is on the env itself; the safe-action projection (Sec. IV.A), an optional
+    per-control-step optimisation with its own benchmark, is timed separately.
+    """
     try:
         import gymnasium
 
         import envs  # noqa: F401  (registers SuperBall-v0)
 
-        env = gymnasium.make("SuperBall-v0", physics_dt=physics_dt)
+        env = gymnasium.make("SuperBall-v0", physics_dt=physics_dt, safe_actions=safe_actions)
     except Exception as exc:  # the env is optional for this benchmark
         print(f"SuperBall-v0 not available ({type(exc).__name__}: {exc}); env loop skipped")
         return None
@@ -174,7 +183,7 @@ def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=9)
     parser.add_argument("--steps", type=int, default=200, help="control steps per run")
     parser.add_argument("--physics-dt", type=float, default=DEFAULT_PHYSICS_DT)
     parser.add_argument("--no-pin", action="store_true", help="do not pin to one CPU core")
@@ -184,10 +193,12 @@ def main() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
     actions = _actions(args.steps)
-    wall: dict[str, list[float]] = {"env": [], "physics": [], "pybullet_bound": []}
-    cpu: dict[str, list[float]] = {"env": [], "physics": [], "pybullet_bound": []}
+    loops = ("env", "env_safe_actions", "physics", "pybullet_bound")
+    wall: dict[str, list[float]] = {k: [] for k in loops}
+    cpu: dict[str, list[float]] = {k: [] for k in loops}
     for _ in range(args.runs):  # interleaved, so a busy machine slows all loops alike
-        clocks = {"env": bench_env(actions, args.physics_dt)}
+        clocks = {"env": bench_env(actions, args.physics_dt),
+                  "env_safe_actions": bench_env(actions, args.physics_dt, safe_actions=True)}
         clocks["physics"], clocks["pybullet_bound"] = bench_physics_and_bound(
             actions, args.physics_dt
         )
@@ -208,19 +219,26 @@ def main() -> None:
     }
     lines = [f"physics step {args.physics_dt * 1e3:g} ms, control 10 Hz, {args.runs} runs x "
              f"{args.steps} control steps, medians; load average {result['load_average_1min']}",
-             f"{'loop':16s} {'clock':5s} {'steps/s':>9s} {'x real time':>12s} {'time/bound':>11s}"]
+             f"{'loop':16s} {'clock':5s} {'steps/s':>9s} {'x real time':>12s} {'time/bound':>11s}"
+             f" {'paired':>7s}"]
     for clock_name, runs in (("wall", wall), ("cpu", cpu)):
         med = {k: statistics.median(v) for k, v in runs.items() if v}
+        # each run's own ratio to the bound measured next to it, then the median: robust to
+        # the machine's load drifting between runs
+        paired = {k: statistics.median(b / x for b, x in zip(runs["pybullet_bound"], v,
+                                                             strict=True))
+                  for k, v in runs.items() if v}
         result[clock_name] = {
             "control_steps_per_s": {k: round(v, 1) for k, v in med.items()},
             "real_time_factor": {k: round(v * CONTROL_DT, 1) for k, v in med.items()},
             # how many times longer than the bound a control step takes
             "time_over_bound": {k: round(med["pybullet_bound"] / v, 2) for k, v in med.items()},
+            "time_over_bound_paired_median": {k: round(v, 2) for k, v in paired.items()},
             "all_runs_control_steps_per_s": {k: [round(x, 1) for x in v] for k, v in runs.items()},
         }
         for k, v in med.items():
             lines.append(f"{k:16s} {clock_name:5s} {v:9.1f} {v * CONTROL_DT:12.1f} "
-                         f"{med['pybullet_bound'] / v:11.2f}")
+                         f"{med['pybullet_bound'] / v:11.2f} {paired[k]:7.2f}")
     stages = stage_costs(args.physics_dt)
     steps_per_control = round(CONTROL_DT / args.physics_dt)
     for name, runs in (("pybullet_bound", cpu["pybullet_bound"]), ("physics", cpu["physics"])):
@@ -235,11 +253,15 @@ def main() -> None:
         figures = result[clock_name]
         rtf = figures["real_time_factor"][layer]
         over = figures["time_over_bound"][layer]
+        over_paired = figures["time_over_bound_paired_median"][layer]
         targets[clock_name] = {"layer": layer, "real_time_factor": rtf, "rtf_target_20x": rtf >= 20,
-                               "time_over_bound": over, "bound_target_1.5x": over <= 1.5}
+                               "time_over_bound": over, "time_over_bound_paired": over_paired,
+                               "bound_target_1.5x": over <= 1.5,
+                               "bound_target_1.5x_paired": over_paired <= 1.5}
         lines.append(f"targets ({clock_name}, {layer}): {rtf}x real time (>= 20x: "
-                     f"{'met' if rtf >= 20 else 'not met'}), {over}x the bound (<= 1.5x: "
-                     f"{'met' if over <= 1.5 else 'not met'})")
+                     f"{'met' if rtf >= 20 else 'not met'}), {over}x the bound, paired "
+                     f"{over_paired}x (<= 1.5x: {'met' if over <= 1.5 else 'not met'}, paired "
+                     f"{'met' if over_paired <= 1.5 else 'not met'})")
     result["targets"] = targets
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

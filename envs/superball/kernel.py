@@ -35,8 +35,10 @@ from numba import njit
 from envs.superball import geometry as g
 from envs.superball.cables import CableNetwork
 from envs.superball.params import SuperBallParams
+from envs.superball.state import MOTOR_POS, MOTOR_VEL, NODE_POS, NODE_VEL
 
-_NR, _NC, _NA = g.N_RODS, g.N_CABLES, g.N_ACTUATED
+_NR, _NC, _NA, _NN = g.N_RODS, g.N_CABLES, g.N_ACTUATED, g.N_NODES
+_X_POS, _X_VEL, _X_MPOS, _X_MVEL = NODE_POS.start, NODE_VEL.start, MOTOR_POS.start, MOTOR_VEL.start
 #: Slices of the ``motors`` buffer.
 REST = slice(0, _NC)
 TARGET = slice(_NC, _NC + _NA)
@@ -48,14 +50,31 @@ MAX_TENSION = IDLE + 1  # N, largest applied tension since the last motor reset
 MOTOR_BUFFER = MAX_TENSION + 1
 
 
-#: Offsets in the ``consts`` buffer: six scalars, then stiffness (24,), W1 (24 x 24),
-#: b_sig_s (24 x 6) and the cables' end rods and sides (24 x 4), row-major.
-_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL = range(6)
-_K0 = 6
+def _coupled_pairs() -> np.ndarray:
+    """Cable pairs (i, j), j <= i, whose damping couples (they share a rod: elsewhere W1 and
+    Q Q^T vanish), with their common rods r1 < r2 (r2 = -1 if just one): (P, 4)."""
+    node_rod, _ = g.node_to_rod()
+    rods = [sorted({int(node_rod[a]), int(node_rod[b])}) for a, b in g.CABLES]
+    pairs = []
+    for i in range(_NC):
+        for j in range(i + 1):
+            common = [r for r in rods[i] if r in rods[j]]
+            if common:
+                pairs.append([i, j, common[0], common[1] if len(common) > 1 else -1])
+    return np.array(pairs, dtype=np.float64)
+
+
+_PAIRS = _coupled_pairs()
+#: Offsets in the ``consts`` buffer: seven scalars, then stiffness (24,), W1 (24 x 24),
+#: b_sig_s (24 x 6), the cables' end rods and sides (24 x 4) and the coupled pairs (P x 4),
+#: row-major.
+_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST = range(7)
+_K0 = 7
 _W0 = _K0 + _NC
 _B0 = _W0 + _NC * _NC
 _E0 = _B0 + _NC * _NR
-CONST_BUFFER = _E0 + 4 * _NC
+_P0 = _E0 + 4 * _NC
+CONST_BUFFER = _P0 + _PAIRS.size
 # node_states relies on geometry's numbering: rod r's ends are nodes 2r and 2r + 1
 assert (g.RODS == np.arange(g.N_NODES).reshape(_NR, 2)).all()
 
@@ -65,10 +84,11 @@ class KernelConstants:
     """The constants of one robot's kernel, from its :class:`CableNetwork`, in one buffer.
 
     Scalars: half rod length h (m), 1 / damping (m/(N s)), damped (0/1), cable speed (m/s),
-    tension cap (N), spool length per rad (m/rad).  Then the cable stiffnesses (N/m), the
-    constant incidence weights W1 and the scaled signs b_sig_s of
+    tension cap (N), spool length per rad (m/rad), spool rest length at 0 rad (m).  Then the
+    cable stiffnesses (N/m), the constant incidence weights W1 and the scaled signs b_sig_s of
     :meth:`~envs.superball.cables.CableNetwork.step_tensions`, and per cable the rods of its
-    first and second node and those nodes' sides s (-1 end 0, +1 end 1).
+    first and second node and those nodes' sides s (-1 end 0, +1 end 1); last the cable
+    pairs that share a rod, with the common rods (:func:`_coupled_pairs`).
     """
 
     buffer: np.ndarray  # (CONST_BUFFER,)
@@ -82,8 +102,8 @@ class KernelConstants:
         damped = params.cable_damping > 0.0
         scalars = [net.half_length, 1.0 / params.cable_damping if damped else 0.0,
                    float(damped), params.cable_speed, params.tension_cap,
-                   params.spool_length_per_rad]
-        parts = (scalars, net.stiffness, net._w1, net._b_sig_s, ends)
+                   params.spool_length_per_rad, params.spool_rest_length]
+        parts = (scalars, net.stiffness, net._w1, net._b_sig_s, ends, _PAIRS)
         buffer = np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in parts])
         assert buffer.shape == (CONST_BUFFER,)
         buffer.setflags(write=False)
@@ -147,6 +167,39 @@ def node_states(rows: np.ndarray, consts: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def state_vector(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray,
+                 out: np.ndarray) -> None:
+    """The 96-D state into ``out``, as :func:`envs.superball.state.build_state` lays it out:
+    node positions centred on their mean, node velocities, motor angles
+    (``params.rest_length_to_angle``) and motor velocities."""
+    nodes = np.empty((_NN, 6))
+    node_states(rows, consts, nodes)
+    for k in range(3):
+        mean = 0.0
+        for i in range(_NN):
+            mean += nodes[i, k]
+        mean /= _NN
+        for i in range(_NN):
+            out[_X_POS + 3 * i + k] = nodes[i, k] - mean
+            out[_X_VEL + 3 * i + k] = nodes[i, 3 + k]
+    for i in range(_NA):
+        out[_X_MPOS + i] = (consts[_SPOOL_REST] - motors[i]) / consts[_SPOOL]
+        out[_X_MVEL + i] = motors[_NC + _NA + i]
+
+
+@njit(cache=True)
+def centre_of_mass(rows: np.ndarray) -> np.ndarray:
+    """Mean of the six rod centres (3,) (equal rods), summed in rod order as numpy's mean."""
+    com = np.zeros(3)
+    for r in range(_NR):
+        for k in range(3):
+            com[k] += rows[13 * r + k]
+    for k in range(3):
+        com[k] /= _NR
+    return com
+
+
+@njit(cache=True)
 def cholesky_solve(a: np.ndarray, b: np.ndarray) -> int:
     """Solve ``a x = b`` in place (``b`` becomes x) for symmetric positive definite ``a``
     (only its lower triangle is read; it is overwritten with the Cholesky factor L).
@@ -154,6 +207,7 @@ def cholesky_solve(a: np.ndarray, b: np.ndarray) -> int:
 
     Left-looking, as LAPACK's unblocked ``dpotf2``: column j from the finished columns, then
     scaled by the reciprocal of its pivot.  At 24 x 24 this beats right-looking updates.
+    Each entry's sum runs in the same order whichever way the rows are grouped.
     """
     n = b.shape[0]
     inv = np.empty(n)
@@ -167,11 +221,20 @@ def cholesky_solve(a: np.ndarray, b: np.ndarray) -> int:
         a[j, j] = d
         r = 1.0 / d
         inv[j] = r
-        for i in range(j + 1, n):
-            s = a[i, j]
+        i = j + 1
+        while i + 1 < n:  # two rows at once: two independent chains keep the FPU busy
+            s0, s1 = a[i, j], a[i + 1, j]
             for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s * r
+                ajk = a[j, k]
+                s0 -= a[i, k] * ajk
+                s1 -= a[i + 1, k] * ajk
+            a[i, j], a[i + 1, j] = s0 * r, s1 * r
+            i += 2
+        if i < n:
+            s0 = a[i, j]
+            for k in range(j):
+                s0 -= a[i, k] * a[j, k]
+            a[i, j] = s0 * r
     for i in range(n):  # L y = b
         s = b[i]
         for k in range(i):
@@ -198,7 +261,7 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
     ha = np.empty((_NR, 3))
     hwa = np.empty((_NR, 3))
     rod_axes(rows, consts[_H], ha, hwa)
-    ends = consts[_E0:].reshape(_NC, 4)
+    ends = consts[_E0:_P0].reshape(_NC, 4)
     ra_, rb_ = ends[:, 0].astype(np.int64), ends[:, 1].astype(np.int64)
 
     # cable unit vectors (zero rows when slack), lengths, rates and spring tensions; n and
@@ -232,20 +295,17 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
             for c in range(_NC):
                 qt[r, c] = bss[c, r] * (nt[0, c] * ha[r, 0] + nt[1, c] * ha[r, 1]
                                         + nt[2, c] * ha[r, 2])
-        system = np.empty((_NC, _NC))
-        nn = np.empty(_NC)
-        qq = np.empty(_NC)
-        for i in range(_NC):  # the lower triangle is all the solve reads
-            m = i + 1
-            for j in range(m):
-                nn[j] = nt[0, i] * nt[0, j] + nt[1, i] * nt[1, j] + nt[2, i] * nt[2, j]
-                qq[j] = 0.0
-            for r in range(_NR):
-                qir = qt[r, i]
-                for j in range(m):
-                    qq[j] += qir * qt[r, j]
-            for j in range(m):
-                system[i, j] = dt * (w1[i, j] * nn[j] - qq[j])
+        # the lower triangle (all the solve reads), nonzero only where two cables share a rod
+        system = np.zeros((_NC, _NC))
+        pairs = consts[_P0:].reshape(-1, 4)
+        for p in range(pairs.shape[0]):
+            i, j, r1, r2 = int(pairs[p, 0]), int(pairs[p, 1]), int(pairs[p, 2]), int(pairs[p, 3])
+            nn = nt[0, i] * nt[0, j] + nt[1, i] * nt[1, j] + nt[2, i] * nt[2, j]
+            qq = qt[r1, i] * qt[r1, j]
+            if r2 >= 0:
+                qq += qt[r2, i] * qt[r2, j]
+            system[i, j] = dt * (w1[i, j] * nn - qq)
+        for i in range(_NC):
             system[i, i] += consts[_INV_C]
         info = cholesky_solve(system, rate)  # rate becomes T_d
         if info != 0:

@@ -19,7 +19,7 @@ from envs.superball import geometry as g
 from envs.superball import kernel as kn
 from envs.superball.cables import ANG, LIN, POS, QUAT, CableNetwork, cable_tension, rod_inertia
 from envs.superball.params import NORMAL, SuperBallParams
-from envs.superball.state import build_state
+from envs.superball.state import STATE_DIM
 
 if TYPE_CHECKING:
     from envs.superball.world import World
@@ -27,6 +27,8 @@ if TYPE_CHECKING:
 __all__ = ["SuperBallRobot", "cable_tension"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
+_physics_step = kn.physics_step  # module-level name: one lookup less in the hot path
+_TORQUE, _CENTRE = g.N_RODS, 2 * g.N_RODS  # first torque and centre rows of the wrenches
 _CLEAR_HEIGHT = 100.0  # m: lift that takes every rod clear of the terrain and of other robots
 
 
@@ -179,7 +181,8 @@ class SuperBallRobot:
             raise ValueError(f"motor angles must be finite, got {arr}")
         p = self.params
         if clip:
-            return np.clip(arr, p.motor_min_angle, p.motor_max_angle)
+            # min/max: np.clip's result for finite input at half its call overhead
+            return np.minimum(np.maximum(arr, p.motor_min_angle), p.motor_max_angle)
         bad = (arr < p.spool_min_angle) | (arr > p.spool_max_angle)
         if bad.any():
             raise ValueError(
@@ -277,8 +280,9 @@ class SuperBallRobot:
 
     def state(self) -> np.ndarray:
         """The 96-D state of :mod:`envs.superball.state`."""
-        nodes = self._nodes()
-        return build_state(nodes[:, :3], nodes[:, 3:], self.motor_angles, self._motor_vel)
+        x = np.empty(STATE_DIM)
+        kn.state_vector(self._read_flat(), self._motors, self._consts, x)
+        return x
 
     def kinetic_energy(self) -> float:
         """Kinetic energy (J) of the six rods (solid cylinders)."""
@@ -286,21 +290,27 @@ class SuperBallRobot:
 
     def com(self) -> np.ndarray:
         """Centre of mass (3,) m: the mean of the rod centres (all rods weigh the same)."""
-        return self._read()[:, POS].mean(axis=0)
+        return kn.centre_of_mass(self._read_flat())
 
     # ------------------------------------------------------------------ physics step
     def pre_step(self, dt: float) -> None:
         """Motor update and cable forces for one physics step of ``dt`` seconds.
 
         Called by :meth:`World.step` before ``stepSimulation``; PyBullet clears external
-        forces after every step.
+        forces after every step.  (:meth:`_apply` inlined: this runs 100 times a simulated
+        second.)
         """
-        self._apply(self._wrenches(dt))
+        wrenches = self._wrenches(dt)
+        c, world_frame = self._client, pb.WORLD_FRAME
+        force, moment = pb.applyExternalForce, pb.applyExternalTorque
+        for i, body in enumerate(self._body_ids):
+            force(body, -1, wrenches[i], wrenches[_CENTRE + i], world_frame, physicsClientId=c)
+            moment(body, -1, wrenches[_TORQUE + i], world_frame, physicsClientId=c)
 
     def _wrenches(self, dt: float) -> list[list[float]]:
         """Update the motors and return :meth:`CableNetwork.wrenches`' rows (18, 3) as lists
         (one compiled call, :func:`envs.superball.kernel.physics_step`)."""
-        info = kn.physics_step(self._read_flat(), self._motors, self._consts, dt, self._out)
+        info = _physics_step(self._read_flat(), self._motors, self._consts, dt, self._out)
         if info != 0:
             raise FloatingPointError(f"implicit cable damping: Cholesky failed (info={info})")
         return self._out_rows.tolist()

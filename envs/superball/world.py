@@ -201,8 +201,15 @@ class World:
         if not (np.isfinite(seconds) and seconds >= 0.0):
             raise ValueError(f"seconds must be finite and >= 0, got {seconds!r}")
         n = int(round(seconds / self.physics_dt))
+        # step() unrolled, with its lookups hoisted: this loop is the simulation's hot path
+        dt, client, step = self.physics_dt, self.client, pb.stepSimulation
+        pre_steps = [robot.pre_step for robot in self.robots]
         for _ in range(n):
-            self.step()
+            for pre_step in pre_steps:
+                pre_step(dt)
+            step(physicsClientId=client)
+            self.state_version += 1
+            self.time += dt
         return n
 
     # ------------------------------------------------------------------ snapshots

@@ -12,7 +12,7 @@ from envs.superball.cables import CableNetwork, cable_tension, motor_step
 from envs.superball.equilibrium import settled_configuration
 from envs.superball.params import HEAVY, NORMAL
 from envs.superball.robot import SuperBallRobot
-from envs.superball.state import STATE_DIM
+from envs.superball.state import STATE_DIM, build_state
 from envs.superball.world import DEFAULT_PHYSICS_DT, TERRAINS, World
 
 #: The reference's flop trial: NTRT's motor range, every motor starting at 0 rad (0.95 m).
@@ -259,14 +259,25 @@ def test_kernel_cholesky_matches_numpy_and_reports_indefinite():
     assert kernel.cholesky_solve(a.copy(), b.copy()) == 4
 
 
-def test_kernel_node_states_equal_the_numpy_nodes():
+def test_kernel_nodes_and_state_equal_the_numpy_ones():
     rng = np.random.default_rng(11)
     net = CableNetwork(NORMAL)
     consts = kernel.KernelConstants.build(net, NORMAL).buffer
     rows = _random_rows(rng)
     out = np.empty((12, 6))
     kernel.node_states(rows.ravel(), consts, out)
-    np.testing.assert_allclose(out, net.nodes(net.stacked(rows)), rtol=0, atol=1e-14)
+    nodes = net.nodes(net.stacked(rows))
+    np.testing.assert_allclose(out, nodes, rtol=0, atol=1e-14)
+    motors = np.zeros(kernel.MOTOR_BUFFER)
+    motors[kernel.REST] = rng.uniform(0.6, 0.95, 24)
+    motors[kernel.MOTOR_VEL] = rng.normal(0.0, 5.0, 12)
+    x = np.empty(STATE_DIM)
+    kernel.state_vector(rows.ravel(), motors, consts, x)
+    ref = build_state(nodes[:, :3], nodes[:, 3:], NORMAL.rest_length_to_angle(motors[:12]),
+                      motors[kernel.MOTOR_VEL])
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(kernel.centre_of_mass(rows.ravel()), rows[:, :3].mean(axis=0),
+                               rtol=0, atol=1e-15)
 
 
 # ---------------------------------------------------------------------- cables on the robot
