@@ -226,6 +226,9 @@ class TensionModel:
 
     def _energy(self, q: np.ndarray, rest: np.ndarray) -> np.ndarray:
         _, _, tension = self._cables(q, rest)
+        return self._energy_of(tension)
+
+    def _energy_of(self, tension: np.ndarray) -> np.ndarray:
         return 0.5 * np.einsum("bc,bc->b", tension, tension / self._stiffness)
 
     def _gradient(self, q: np.ndarray, rest: np.ndarray):
@@ -311,15 +314,17 @@ class TensionModel:
         return q
 
     def _solve(self, q: np.ndarray, rest: np.ndarray):
-        q, res, its = self._newton(q, rest, self.max_iter, self.tol, return_iterations=True)
-        _, _, tension = self._cables(q, rest)
+        q, res, its, tension = self._newton(q, rest, self.max_iter, self.tol, full_output=True)
         return self._nodes(q), tension, res, its
 
-    def _newton(self, q, rest, max_iter: int, tol: float, return_iterations: bool = False):
+    def _newton(self, q, rest, max_iter: int, tol: float, full_output: bool = False):
+        """Minimise from ``q``; returns ``q`` and the residuals, with ``full_output`` also the
+        iterations and the tensions at the returned ``q``."""
         b = q.shape[0]
         q = q.copy()
         out_res = np.full(b, np.inf)
         out_it = np.full(b, max_iter, dtype=np.int64)
+        out_t = np.empty((b, N_CABLES))
         damping = np.full(b, self._damping)
         active = np.arange(b)
         for it in range(max_iter + 1):
@@ -332,6 +337,7 @@ class TensionModel:
             if np.any(done):
                 out_res[active[done]] = res[done]
                 out_it[active[done]] = it
+                out_t[active[done]] = tension[done]
                 keep = ~done
                 active = active[keep]
                 if active.size == 0:
@@ -343,11 +349,12 @@ class TensionModel:
             step, damping[active] = self._damped_solve(hess, g, damping[active])
             slope = np.einsum("bq,bq->b", g, step)
             step = step.reshape(-1, 3, _N_GROUPS).transpose(0, 2, 1)
-            q[active] = self._line_search(qa, ra, step, slope)
+            # The energy at the current point comes from the tensions already at hand.
+            q[active] = self._line_search(qa, ra, step, slope, self._energy_of(tension))
             # Relax the damping again once a step went downhill (Levenberg-Marquardt).
             damping[active] = np.maximum(damping[active] / _DAMPING_GROWTH, self._damping)
-        if return_iterations:
-            return q, out_res, out_it
+        if full_output:
+            return q, out_res, out_it, out_t
         return q, out_res
 
     def _damped_solve(self, hess: np.ndarray, g: np.ndarray, damping: np.ndarray):
@@ -368,9 +375,9 @@ class TensionModel:
             damping[todo] *= _DAMPING_GROWTH
         return step, damping
 
-    def _line_search(self, q, rest, step, slope):
-        """Armijo backtracking along ``step``, retracting axes onto the unit sphere."""
-        e0 = self._energy(q, rest)
+    def _line_search(self, q, rest, step, slope, e0):
+        """Armijo backtracking along ``step`` from energy ``e0``, retracting axes onto the unit
+        sphere."""
         t = np.ones(q.shape[0])
         q_out = q.copy()
         pending = np.arange(q.shape[0])
