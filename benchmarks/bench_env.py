@@ -47,17 +47,25 @@ CONTROL_DT = 0.1  # s, the paper's 10 Hz control
 RESULTS = Path(__file__).parent / "results" / "bench_env.json"
 
 
-class _RecordingRobot(SuperBallRobot):
-    """Records the wrenches of every physics step, for the bound's replay."""
+def _record_wrenches(robot: SuperBallRobot, world: World, targets: np.ndarray) -> list:
+    """The wrenches of every physics step over ``targets``, for the bound's replay (an
+    untimed pass: recording allocates, and the garbage collector would bill the timed one)."""
+    recorded: list[list[list[float]]] = []
+    plain = robot._wrenches
 
-    def __init__(self, *args, **kwargs) -> None:
-        self.recorded: list[list[list[float]]] = []
-        super().__init__(*args, **kwargs)
-
-    def _wrenches(self, dt: float) -> list[list[float]]:
-        out = super()._wrenches(dt)
-        self.recorded.append(out)
+    def recording(dt: float) -> list[list[float]]:
+        out = plain(dt)
+        recorded.append(out)
         return out
+
+    robot._wrenches = recording  # type: ignore[method-assign]
+    try:
+        for theta in targets:
+            robot.set_motor_targets(theta)
+            world.step_for(CONTROL_DT)
+    finally:
+        del robot._wrenches  # back to the class's method
+    return recorded
 
 
 def _actions(steps: int, seed: int = 0) -> np.ndarray:
@@ -103,7 +111,7 @@ def bench_env(actions: np.ndarray, physics_dt: float, safe_actions: bool = False
 def bench_physics_and_bound(actions: np.ndarray, physics_dt: float) -> tuple[_Clock, _Clock]:
     """Times of the World + robot layer over ``actions``, and of the PyBullet bound."""
     world = World(physics_dt=physics_dt)
-    robot = _RecordingRobot(world, NORMAL)
+    robot = SuperBallRobot(world, NORMAL)
     robot.place_on_face(0)
     start = world.save_state()
     targets = action_to_motor_angles(actions, NORMAL)
@@ -114,7 +122,8 @@ def bench_physics_and_bound(actions: np.ndarray, physics_dt: float) -> tuple[_Cl
             robot.state()
 
     world.restore_state(start)
-    wrenches = robot.recorded
+    wrenches = _record_wrenches(robot, world, targets)
+    world.restore_state(start)
     c, ids, n = world.client, robot.body_ids, len(robot.body_ids)
     pose, vel = pb.getBasePositionAndOrientation, pb.getBaseVelocity
     force, moment, frame = pb.applyExternalForce, pb.applyExternalTorque, pb.WORLD_FRAME

@@ -65,11 +65,11 @@ def _coupled_pairs() -> np.ndarray:
 
 
 _PAIRS = _coupled_pairs()
-#: Offsets in the ``consts`` buffer: seven scalars, then stiffness (24,), W1 (24 x 24),
+#: Offsets in the ``consts`` buffer: nine scalars, then stiffness (24,), W1 (24 x 24),
 #: b_sig_s (24 x 6), the cables' end rods and sides (24 x 4) and the coupled pairs (P x 4),
 #: row-major.
-_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST = range(7)
-_K0 = 7
+_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST, _MIN_ANGLE, _MAX_ANGLE = range(9)
+_K0 = 9
 _W0 = _K0 + _NC
 _B0 = _W0 + _NC * _NC
 _E0 = _B0 + _NC * _NR
@@ -84,7 +84,8 @@ class KernelConstants:
     """The constants of one robot's kernel, from its :class:`CableNetwork`, in one buffer.
 
     Scalars: half rod length h (m), 1 / damping (m/(N s)), damped (0/1), cable speed (m/s),
-    tension cap (N), spool length per rad (m/rad), spool rest length at 0 rad (m).  Then the
+    tension cap (N), spool length per rad (m/rad), spool rest length at 0 rad (m), the
+    command range's smallest and largest motor angle (rad).  Then the
     cable stiffnesses (N/m), the constant incidence weights W1 and the scaled signs b_sig_s of
     :meth:`~envs.superball.cables.CableNetwork.step_tensions`, and per cable the rods of its
     first and second node and those nodes' sides s (-1 end 0, +1 end 1); last the cable
@@ -102,12 +103,28 @@ class KernelConstants:
         damped = params.cable_damping > 0.0
         scalars = [net.half_length, 1.0 / params.cable_damping if damped else 0.0,
                    float(damped), params.cable_speed, params.tension_cap,
-                   params.spool_length_per_rad, params.spool_rest_length]
+                   params.spool_length_per_rad, params.spool_rest_length,
+                   params.motor_min_angle, params.motor_max_angle]
         parts = (scalars, net.stiffness, net._w1, net._b_sig_s, ends, _PAIRS)
         buffer = np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in parts])
         assert buffer.shape == (CONST_BUFFER,)
         buffer.setflags(write=False)
         return cls(buffer)
+
+
+@njit(cache=True)
+def set_targets(theta: np.ndarray, motors: np.ndarray, consts: np.ndarray) -> bool:
+    """Command motor angles ``theta`` (12,) rad: clipped to the command range, as rest-length
+    targets (``params.angle_to_rest_length``); wakes the motors.  Returns False, setting
+    nothing, if an angle is not finite."""
+    for i in range(_NA):
+        if not np.isfinite(theta[i]):
+            return False
+    for i in range(_NA):
+        t = min(max(theta[i], consts[_MIN_ANGLE]), consts[_MAX_ANGLE])
+        motors[_NC + i] = consts[_SPOOL_REST] - consts[_SPOOL] * t
+    motors[IDLE] = 0.0
+    return True
 
 
 @njit(cache=True)

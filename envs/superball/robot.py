@@ -168,9 +168,11 @@ class SuperBallRobot:
 
     def set_motor_targets(self, theta: np.ndarray) -> None:
         """Command motor angles (12,) rad, clipped to [motor_min_angle, motor_max_angle]."""
-        theta = self._check_angles(theta)
-        self._target[:] = self.params.angle_to_rest_length(theta)
-        self._motors[kn.IDLE] = 0.0
+        arr = np.ascontiguousarray(theta, dtype=np.float64)
+        if arr.shape != (g.N_ACTUATED,):
+            raise ValueError(f"motor angles must have shape (12,), got {arr.shape}")
+        if not kn.set_targets(arr, self._motors, self._consts):
+            raise ValueError(f"motor angles must be finite, got {arr}")
 
     def _check_angles(self, theta: np.ndarray, clip: bool = True) -> np.ndarray:
         """Validate (12,) angles; clip to the command range, or require the spool range."""

@@ -246,6 +246,21 @@ def test_kernel_motor_update_equals_the_numpy_motor_law():
     assert motors[kernel.IDLE] == 1.0 and (motors[kernel.MOTOR_VEL] == 0).all()
 
 
+def test_kernel_targets_equal_the_numpy_mapping():
+    consts = kernel.KernelConstants.build(CableNetwork(NORMAL), NORMAL).buffer
+    motors = np.zeros(kernel.MOTOR_BUFFER)
+    motors[kernel.IDLE] = 1.0
+    theta = np.random.default_rng(2).uniform(-10.0, 60.0, 12)  # beyond both command limits
+    assert kernel.set_targets(theta, motors, consts)
+    clipped = np.clip(theta, NORMAL.motor_min_angle, NORMAL.motor_max_angle)
+    np.testing.assert_array_equal(motors[kernel.TARGET], NORMAL.angle_to_rest_length(clipped))
+    assert motors[kernel.IDLE] == 0.0
+    before = motors.copy()
+    theta[4] = np.inf
+    assert not kernel.set_targets(theta, motors, consts)
+    np.testing.assert_array_equal(motors, before)  # a rejected command changes nothing
+
+
 def test_kernel_cholesky_matches_numpy_and_reports_indefinite():
     rng = np.random.default_rng(5)
     m = rng.normal(size=(24, 24))
