@@ -190,6 +190,40 @@ def stage_costs(physics_dt: float, number: int = 2000) -> dict[str, float]:
     return out_us
 
 
+def env_split(actions: np.ndarray, physics_dt: float) -> dict[str, float] | None:
+    """Median wall microseconds of one ``env.step`` in situ, split into its physics
+    (``World.step_for``) and everything else (action checks, sensors, wrappers)."""
+    try:
+        import gymnasium
+
+        import envs  # noqa: F401
+
+        env = gymnasium.make("SuperBall-v0", physics_dt=physics_dt, safe_actions=False)
+    except Exception:
+        return None
+    env.reset(seed=0, options={"face": 0})
+    world = env.unwrapped.world
+    plain, inner = world.step_for, []
+
+    def timed(seconds: float) -> int:
+        t0 = time.perf_counter()
+        n = plain(seconds)
+        inner.append(time.perf_counter() - t0)
+        return n
+
+    world.step_for = timed  # type: ignore[method-assign]
+    total = []
+    for a in actions.astype(np.float32):
+        t0 = time.perf_counter()
+        env.step(a)
+        total.append(time.perf_counter() - t0)
+    env.close()
+    rest = [t - i for t, i in zip(total, inner, strict=True)]
+    return {"env_step": round(statistics.median(total) * 1e6, 1),
+            "physics_step_for": round(statistics.median(inner) * 1e6, 1),
+            "env_work_outside_physics": round(statistics.median(rest) * 1e6, 1)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=9)
@@ -254,6 +288,11 @@ def main() -> None:
         per_step = 1e6 / (statistics.median(runs) * steps_per_control)
         stages[f"{name}_whole_physics_step"] = round(per_step, 2)
     result["stage_cpu_us_per_physics_step"] = stages
+    split = env_split(actions, args.physics_dt)
+    if split is not None:
+        result["env_wall_us_per_control_step"] = split
+        lines.append("wall us per control step (env in situ): " + ", ".join(
+            f"{k} {v}" for k, v in split.items()))
     lines.append("CPU us per physics step: " + ", ".join(
         f"{k} {v}" for k, v in result["stage_cpu_us_per_physics_step"].items()))
     layer = "env" if cpu["env"] else "physics"
