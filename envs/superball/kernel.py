@@ -1,6 +1,7 @@
-"""The per-physics-step hot path, compiled: motor update, cable tensions, per-rod wrenches.
+"""The simulator's hot path, compiled: motor update, cable tensions, per-rod wrenches.
 
-Every 10 ms physics step the robot turns six rod states into six forces and six torques.  In
+Paper, Section III.A: SUPERball's 24 tension-only cables and 12 motors.  Every 10 ms physics
+step the robot turns six rod states into six forces and six torques.  In
 numpy that is some 50 operations on arrays of 6 to 576 numbers, each paying more call overhead
 than arithmetic, so this module runs the same math as one compiled loop nest.  The readable
 reference, which the tests hold this kernel to, is :class:`~envs.superball.cables.CableNetwork`
@@ -8,7 +9,9 @@ reference, which the tests hold this kernel to, is :class:`~envs.superball.cable
 :meth:`~envs.superball.cables.CableNetwork.wrenches`) and :func:`~envs.superball.cables.
 motor_step` (the motor law).  No ``fastmath``: IEEE arithmetic in a fixed order, so runs are
 deterministic.  ``cache=True`` keeps the compiled code on disk, so only the first import on a
-machine pays the compile.
+machine pays the compile (about 10 s; later processes load it in well under a second).
+The few per-control-step helpers (:func:`set_targets`, :func:`state_vector`,
+:func:`centre_of_mass`) live here too, for the same call-overhead reason.
 
 Layouts: every argument is a flat C-contiguous float64 array (numba checks a 1-D argument
 about four times faster than a 2-D one, and this is called 100 times a simulated second).
