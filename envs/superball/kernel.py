@@ -68,16 +68,17 @@ def _coupled_pairs() -> np.ndarray:
 
 
 _PAIRS = _coupled_pairs()
-#: Offsets in the ``consts`` buffer: nine scalars, then stiffness (24,), W1 (24 x 24),
-#: b_sig_s (24 x 6), the cables' end rods and sides (24 x 4) and the coupled pairs (P x 4),
-#: row-major.
+#: Offsets in the ``consts`` buffer: nine scalars, then stiffness (24,), b_sig_s (24 x 6),
+#: the cables' end rods and sides (24 x 4) and the coupled pairs with their W1 entry (P x 5),
+#: row-major.  (W1 travels with the pairs: the kernel then reads 1.4 kB where the dense 24 x 24
+#: matrix was 4.6 kB, which stepSimulation has evicted from the cache by the next step.)
 _H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST, _MIN_ANGLE, _MAX_ANGLE = range(9)
 _K0 = 9
-_W0 = _K0 + _NC
-_B0 = _W0 + _NC * _NC
+_B0 = _K0 + _NC
 _E0 = _B0 + _NC * _NR
 _P0 = _E0 + 4 * _NC
-CONST_BUFFER = _P0 + _PAIRS.size
+_PAIR_COLS = 5  # i, j, r1, r2, W1[i, j]
+CONST_BUFFER = _P0 + _PAIR_COLS * len(_PAIRS)
 # node_states relies on geometry's numbering: rod r's ends are nodes 2r and 2r + 1
 assert (g.RODS == np.arange(g.N_NODES).reshape(_NR, 2)).all()
 
@@ -89,10 +90,11 @@ class KernelConstants:
     Scalars: half rod length h (m), 1 / damping (m/(N s)), damped (0/1), cable speed (m/s),
     tension cap (N), spool length per rad (m/rad), spool rest length at 0 rad (m), the
     command range's smallest and largest motor angle (rad).  Then the
-    cable stiffnesses (N/m), the constant incidence weights W1 and the scaled signs b_sig_s of
+    cable stiffnesses (N/m), the scaled signs b_sig_s of
     :meth:`~envs.superball.cables.CableNetwork.step_tensions`, and per cable the rods of its
     first and second node and those nodes' sides s (-1 end 0, +1 end 1); last the cable
-    pairs that share a rod, with the common rods (:func:`_coupled_pairs`).
+    pairs that share a rod, with the common rods (:func:`_coupled_pairs`) and their entry of
+    the constant incidence weights W1.
     """
 
     buffer: np.ndarray  # (CONST_BUFFER,)
@@ -108,7 +110,9 @@ class KernelConstants:
                    float(damped), params.cable_speed, params.tension_cap,
                    params.spool_length_per_rad, params.spool_rest_length,
                    params.motor_min_angle, params.motor_max_angle]
-        parts = (scalars, net.stiffness, net._w1, net._b_sig_s, ends, _PAIRS)
+        i, j = _PAIRS[:, 0].astype(np.int64), _PAIRS[:, 1].astype(np.int64)
+        pairs = np.column_stack([_PAIRS, net._w1[i, j]])
+        parts = (scalars, net.stiffness, net._b_sig_s, ends, pairs)
         buffer = np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in parts])
         assert buffer.shape == (CONST_BUFFER,)
         buffer.setflags(write=False)
@@ -308,7 +312,6 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
     tension = motors[_T0 : _T0 + _NC]
     if consts[_DAMPED] != 0.0:
         # (1/c + dt A) T_d = dL/dt, A = W1 o (N N^T) - Q Q^T, Q[c, r] = b_sig_s (n_c . h a_r)
-        w1 = consts[_W0:_B0].reshape(_NC, _NC)
         bss = consts[_B0:_E0].reshape(_NC, _NR)
         qt = np.empty((_NR, _NC))
         for r in range(_NR):
@@ -317,14 +320,14 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
                                         + nt[2, c] * ha[r, 2])
         # the lower triangle (all the solve reads), nonzero only where two cables share a rod
         system = np.zeros((_NC, _NC))
-        pairs = consts[_P0:].reshape(-1, 4)
+        pairs = consts[_P0:].reshape(-1, _PAIR_COLS)
         for p in range(pairs.shape[0]):
             i, j, r1, r2 = int(pairs[p, 0]), int(pairs[p, 1]), int(pairs[p, 2]), int(pairs[p, 3])
             nn = nt[0, i] * nt[0, j] + nt[1, i] * nt[1, j] + nt[2, i] * nt[2, j]
             qq = qt[r1, i] * qt[r1, j]
             if r2 >= 0:
                 qq += qt[r2, i] * qt[r2, j]
-            system[i, j] = dt * (w1[i, j] * nn - qq)
+            system[i, j] = dt * (pairs[p, 4] * nn - qq)
         for i in range(_NC):
             system[i, i] += consts[_INV_C]
         info = cholesky_solve(system, rate)  # rate becomes T_d
