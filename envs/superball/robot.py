@@ -236,7 +236,10 @@ class SuperBallRobot:
         for body in self._body_ids:
             pos, orn = pose(body, physicsClientId=c)
             lin, ang = vel(body, physicsClientId=c)
-            flat += pos + lin + orn + ang  # one extend: cheaper than four
+            flat += pos  # four in-place extends: cheaper than concatenating the tuples
+            flat += lin
+            flat += orn
+            flat += ang
         self._flat_rows = np.fromiter(flat, np.float64, 13 * g.N_RODS)
         self._rows_version = version
         return self._flat_rows
