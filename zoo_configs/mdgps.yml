@@ -28,6 +28,11 @@ SuperBall-v0:
   batch_size: 25
   learning_rate: !!float 1e-3
   policy_kwargs: "dict(net_arch=[64, 64, 64], activation_fn=nn.ReLU)"
+  # The GMM prior clusters on the 16 leading principal components of the 204-D tuples: one
+  # round of prior, fits and KL-LQR for all 12 conditions takes 3.9 s instead of 20 s
+  # (benchmarks/results/bench_local.json) at a slightly higher held-out error (0.030 vs 0.025).
+  dynamics_prior_kwargs:
+    projection_dim: 16
   env_kwargs:
     observation_mode: full
 
