@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.superball import render as rendering
+from envs.superball import sensor_kernel as sk
 from envs.superball.actions import action_to_motor_angles
 from envs.superball.cost import DEFAULT_ACTION_WEIGHT, DEFAULT_VELOCITY_WEIGHT, VelocityCost
 from envs.superball.geometry import N_ACTUATED, N_NODES, RING_FACES
@@ -26,15 +27,15 @@ from envs.superball.params import ROBOTS, SuperBallParams
 from envs.superball.robot import SuperBallRobot
 from envs.superball.scenarios import Scenario, make_scenario
 from envs.superball.sensors import (
+    FULL_DIM,
+    LIMITED_DIM,
     SensorNoise,
     check_observation_mode,
     end_cap_sensor_mask,
-    full_observation,
-    limited_observation,
     observation_bounds,
     periodic_sensor_mask,
 )
-from envs.superball.state import MOTOR_POS, NODE_POS, NODE_VEL
+from envs.superball.state import NODE_VEL
 from envs.superball.world import World
 
 #: s, control period (10 Hz, Sec. V.A).
@@ -222,9 +223,9 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._held_targets = np.clip(
             self.robot.motor_targets, self.params.motor_min_angle, self.params.motor_max_angle
         )
-        # A resting robot: zero acceleration.
-        self._observation = self._sensors(
-            self._clean_observation(state, np.zeros((N_NODES, 3))), None, self.np_random
+        # A resting robot: zero acceleration (its own velocities as the previous ones).
+        self._observation = self._sensors.fast(
+            self._clean_observation(state, self._node_vel), None, self.np_random
         )
         if self.render_mode == "human":
             self.render()
@@ -234,12 +235,12 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         """Command the motors, simulate 0.1 s, and read the sensors."""
         if self._observation is None:
             raise RuntimeError("call reset() before step()")
-        a = self._check_action(action)
+        a, targets = self._check_action(action)
         projection_distance = 0.0
         if self._projector is not None:
             a, projection_distance = self._projector.project(a)
             a = np.asarray(a, dtype=np.float64)
-        targets = action_to_motor_angles(a, self.params)
+            targets = action_to_motor_angles(a, self.params)
         cap = self.scenario.failed_end_cap
         if cap is not None:  # the failed end cap's motor ignores its command
             targets[cap] = self._held_targets[cap]
@@ -247,20 +248,16 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self.world.step_for(CONTROL_DT)
 
         state = self.robot.state()
-        if not np.isfinite(state).all():
+        if not sk.all_finite(state):
             raise RuntimeError(
                 "the simulation diverged (non-finite state); physics_dt "
                 f"{self.world.physics_dt} s may be too large"
             )
-        node_vel = state[NODE_VEL].reshape(N_NODES, 3)
-        # Mean acceleration over the control period: the accelerometers' box filter.
-        node_acc = (node_vel - self._node_vel) / CONTROL_DT
         com = self.robot.com()
         reward = float(com[0] - self._com[0])
-        self._com, self._node_vel = com, node_vel
-        self._observation = self._sensors(
-            self._clean_observation(state, node_acc), self._observation, self.np_random
-        )
+        clean = self._clean_observation(state, self._node_vel)
+        self._com, self._node_vel = com, state[NODE_VEL].reshape(N_NODES, 3)
+        self._observation = self._sensors.fast(clean, self._observation, self.np_random)
         info = self._info(state)
         info["action_projected"] = a.astype(np.float32)
         info["action_moved"] = bool(projection_distance > 0.0)
@@ -351,25 +348,35 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"reset options 'face' and 'condition' disagree: {given}")
         return values.pop()
 
-    def _check_action(self, action: np.ndarray) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
+    def _check_action(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The action clipped to [-1, 1] (12,) float64 and its motor targets (rad), as
+        :func:`~envs.superball.actions.action_to_motor_angles` maps them (one compiled call)."""
+        a = np.ascontiguousarray(action, dtype=np.float64)
         if a.shape != (N_ACTUATED,):
             raise ValueError(f"action must have shape ({N_ACTUATED},), got {a.shape}")
-        bad = np.flatnonzero(~np.isfinite(a))
-        if bad.size:
+        clipped, targets = np.empty(N_ACTUATED), np.empty(N_ACTUATED)
+        p = self.params
+        if sk.map_action(a, p.motor_min_angle, p.motor_max_angle, clipped, targets) >= 0:
+            bad = np.flatnonzero(~np.isfinite(a))
             raise ValueError(
                 f"action has non-finite entries at indices {bad.tolist()}: {a[bad].tolist()}"
             )
-        return np.clip(a, -1.0, 1.0)
+        return clipped, targets
 
-    def _clean_observation(self, state: np.ndarray, node_acc: np.ndarray) -> np.ndarray:
+    def _clean_observation(self, state: np.ndarray, previous_node_vel: np.ndarray) -> np.ndarray:
+        """The noise-free observation of ``state``; ``previous_node_vel`` (12, 3) are the node
+        velocities one control period earlier (the accelerometers' mean acceleration)."""
         if self.observation_mode == "state":
             return state
-        node_pos = state[NODE_POS].reshape(N_NODES, 3)  # centred: only differences matter
         if self.observation_mode == "full":
-            node_vel = state[NODE_VEL].reshape(N_NODES, 3)
-            return full_observation(state[MOTOR_POS], node_pos, node_vel)
-        return limited_observation(node_pos, node_acc, self._gravity)
+            out = np.empty(FULL_DIM)
+            sk.full_observation(state, out)
+            return out
+        out = np.empty(LIMITED_DIM)
+        # the accelerometers' box filter: the mean acceleration over the control period
+        sk.limited_observation(state, previous_node_vel.reshape(-1), CONTROL_DT, self._gravity,
+                               out)
+        return out
 
     def _observation_out(self) -> np.ndarray:
         assert self._observation is not None

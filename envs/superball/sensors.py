@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from envs.superball import sensor_kernel
 from envs.superball.geometry import N_ACTUATED, N_NODES, N_RODS, RODS, node_to_rod
 from envs.superball.params import SuperBallParams
 from envs.superball.state import MOTOR_POS, MOTOR_VEL, NODE_POS, NODE_VEL, STATE_DIM
@@ -249,6 +250,7 @@ class SensorNoise:
         self.frozen = self._mask("frozen", frozen)
         self.periodic = self._mask("periodic", periodic)
         self._std = self.noise * (self.high - self.low)
+        self._no_draws = np.zeros(self.low.shape)
 
     def _mask(self, name: str, mask: np.ndarray | None) -> np.ndarray:
         out = np.zeros(self.low.shape, dtype=bool) if mask is None else np.asarray(mask, bool)
@@ -273,3 +275,19 @@ class SensorNoise:
             return np.array(previous, dtype=np.float64)
         obs[self.frozen] = previous[self.frozen]
         return obs
+
+    def fast(
+        self, clean: np.ndarray, previous: np.ndarray | None, rng: np.random.Generator
+    ) -> np.ndarray:
+        """:meth:`__call__` for a flat float64 ``clean`` reading, compiled
+        (:func:`envs.superball.sensor_kernel.corrupt`): the same result to round-off from the
+        same draws of ``rng``, taken in the same order."""
+        draws = rng.standard_normal(clean.shape) if self.noise > 0.0 else self._no_draws
+        if previous is not None and self.dropout > 0.0 and rng.random() < self.dropout:
+            return np.array(previous, dtype=np.float64)
+        out = np.empty(clean.shape)
+        has_previous = previous is not None
+        sensor_kernel.corrupt(clean, draws, self._std, self.low, self.high, self.periodic,
+                              self.frozen, previous if has_previous else clean, has_previous,
+                              out)
+        return out
