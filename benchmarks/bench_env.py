@@ -45,6 +45,16 @@ from envs.superball.world import DEFAULT_PHYSICS_DT, World  # noqa: E402
 
 CONTROL_DT = 0.1  # s, the paper's 10 Hz control
 RESULTS = Path(__file__).parent / "results" / "bench_env.json"
+#: What each loop times, printed and written with the figures.
+TIMED = {
+    "env": "gymnasium.make('SuperBall-v0', safe_actions=False).step: the env as users get it, "
+           "with gym.make's wrappers (TimeLimit, OrderEnforcing, PassiveEnvChecker); full "
+           "observation, scenario normal (10 % noise, 10 % dropout)",
+    "env_safe_actions": "the same with safe_actions=True (Sec. IV.A projection)",
+    "physics": "World + robot alone: set_motor_targets, World.step_for(0.1 s), robot.state()",
+    "pybullet_bound": "PyBullet calls only: per physics step 12 state reads, 12 force/torque "
+                      "calls, stepSimulation",
+}
 
 
 def _record_wrenches(robot: SuperBallRobot, world: World, targets: np.ndarray) -> list:
@@ -259,9 +269,11 @@ def main() -> None:
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+        "timed": TIMED,
     }
     lines = [f"physics step {args.physics_dt * 1e3:g} ms, control 10 Hz, {args.runs} runs x "
              f"{args.steps} control steps, medians; load average {result['load_average_1min']}",
+             *(f"  {k}: {v}" for k, v in TIMED.items()),
              f"{'loop':16s} {'clock':5s} {'steps/s':>9s} {'x real time':>12s} {'time/bound':>11s}"
              f" {'paired':>7s}"]
     for clock_name, runs in (("wall", wall), ("cpu", cpu)):
