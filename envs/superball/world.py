@@ -1,9 +1,18 @@
 """The PyBullet world SUPERball robots live in: one client, a terrain, gravity, the step.
 
-Terrains (paper, Section V.B, Table I): ``flat``; ``hilly`` with 0.1 m hills (a heightfield);
-``uphill`` / ``downhill``, planes sloped by 0.1 rad along +x (the heading).  Several robots can
-share one world: :meth:`World.step` applies every robot's motor update and cable forces, then
-advances PyBullet once.
+Terrains (paper, Section V.B, Table I): ``flat``; ``hilly`` with 0.1 m hills; ``uphill`` /
+``downhill``, planes sloped by 0.1 rad along +x (the heading).  Several robots can share one
+world: :meth:`World.step` applies every robot's motor update and cable forces, then advances
+PyBullet once.
+
+The hills and the slopes are triangle heightfields; only ``flat`` is Bullet's static plane.
+A capsule rolling on that plane gains energy and sinks into it at our 10 ms step (measured: a
+rod set rolling at 0.035 m/s reaches ~0.8 m/s within 4 s, 1.2-1.6 cm deep).  On the slopes
+the gait made the robot roll back and spin on its rods, and a rod end fell through the plane
+after ~6 s (tensions ~10 kN); on the heightfield every end cap stays above the surface
+(tests/envs/test_physics.py).  A planar slope is triangulated exactly at any cell size; we use
+the hills' 0.2 m grid, since capsule contacts on much larger triangles lose accuracy (with 1 m
+cells a rod end sank ~7 cm under the gait uphill).
 """
 
 from __future__ import annotations
@@ -29,8 +38,11 @@ DEFAULT_PHYSICS_DT = 0.01
 MAX_PHYSICS_DT = 0.015  # s, just under the springs' explicit limit (16 ms for the normal robot)
 HILL_HEIGHT = 0.1  # m, peak to trough (paper, Table I "hilly": 0.1 m hills)
 HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper gives none)
-HILL_GRID = 0.2  # m, heightfield cell size (10 cells a wavelength: facets within 3 mm)
-HILL_EXTENT = (-20.0, 60.0, -20.0, 20.0)  # m, x_min, x_max, y_min, y_max of the heightfield
+#: m, heightfield cell size of the hills and slopes (10 cells a hill wavelength: facets within
+#: 3 mm; slopes are exact at any size, but capsule contacts need cells near the rod's size)
+TERRAIN_GRID = 0.2
+#: m, x_min, x_max, y_min, y_max of the heightfield terrains (hills, slopes): 60 m of +x
+TERRAIN_EXTENT = (-20.0, 60.0, -20.0, 20.0)
 SLOPE = 0.1  # rad (paper, Table I "uphill"/"downhill": 0.1 rad slopes)
 SOLVER_ITERATIONS = 50  # PyBullet's default; contacts only (the cables are explicit forces)
 
@@ -123,25 +135,27 @@ class World:
 
     def _create_terrain(self) -> int:
         c = self.client
-        if self.terrain == "hilly":
-            x0, x1, y0, y1 = HILL_EXTENT
-            nx = int(round((x1 - x0) / HILL_GRID)) + 1
-            ny = int(round((y1 - y0) / HILL_GRID)) + 1
-            xs, ys = x0 + HILL_GRID * np.arange(nx), y0 + HILL_GRID * np.arange(ny)
-            heights = hill_height(xs[None, :], ys[:, None])
-            self._heightfield = _Heightfield(x0, y0, HILL_GRID, heights)
+        if self.terrain == "flat":
+            shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+            body = pb.createMultiBody(0, shape, physicsClientId=c)
+        else:
+            x0, x1, y0, y1 = TERRAIN_EXTENT
+            nx = int(round((x1 - x0) / TERRAIN_GRID)) + 1
+            ny = int(round((y1 - y0) / TERRAIN_GRID)) + 1
+            xs, ys = x0 + TERRAIN_GRID * np.arange(nx), y0 + TERRAIN_GRID * np.arange(ny)
+            if self.terrain == "hilly":
+                heights = hill_height(xs[None, :], ys[:, None])
+            else:
+                heights = np.repeat(math.tan(self._slope) * xs[None, :], ny, axis=0)
+            self._heightfield = _Heightfield(x0, y0, TERRAIN_GRID, heights)
             shape = pb.createCollisionShape(
-                pb.GEOM_HEIGHTFIELD, meshScale=[HILL_GRID, HILL_GRID, 1.0],
+                pb.GEOM_HEIGHTFIELD, meshScale=[TERRAIN_GRID, TERRAIN_GRID, 1.0],
                 heightfieldData=heights.ravel().tolist(), numHeightfieldRows=nx,
                 numHeightfieldColumns=ny, physicsClientId=c,
             )
             # Bullet centres the grid on its AABB: shift it back to world coordinates.
             centre = [0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (heights.min() + heights.max())]
             body = pb.createMultiBody(0, shape, basePosition=centre, physicsClientId=c)
-        else:
-            normal = [-math.sin(self._slope), 0.0, math.cos(self._slope)]
-            shape = pb.createCollisionShape(pb.GEOM_PLANE, planeNormal=normal, physicsClientId=c)
-            body = pb.createMultiBody(0, shape, physicsClientId=c)
         pb.changeDynamics(
             body, -1, lateralFriction=self._ground_friction(), rollingFriction=0.0,
             spinningFriction=0.0, restitution=0.0, physicsClientId=c,
@@ -158,18 +172,20 @@ class World:
 
     @property
     def terrain_extent(self) -> tuple[float, float, float, float] | None:
-        """(x_min, x_max, y_min, y_max) m of a bounded terrain (the hills); None if unbounded."""
-        return HILL_EXTENT if self._heightfield is not None else None
+        """(x_min, x_max, y_min, y_max) m of a bounded terrain (hills, slopes); None if
+        unbounded (flat)."""
+        return TERRAIN_EXTENT if self._heightfield is not None else None
 
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) at world (x, y)."""
-        if self._heightfield is not None:
+        if self.terrain == "hilly":
             return self._heightfield.height(float(x), float(y))
+        # flat or a slope: the triangulation of a plane is the plane (exact off the grid too)
         return math.tan(self._slope) * float(x)
 
     def ground_normal(self, x: float, y: float) -> np.ndarray:
         """Unit upward normal (3,) of the terrain at (x, y) (smooth hills: analytic)."""
-        if self._heightfield is not None:
+        if self.terrain == "hilly":
             k = 2.0 * math.pi / HILL_WAVELENGTH
             a = 0.5 * HILL_HEIGHT * k
             gx = a * math.sin(k * x) * math.cos(k * y)

@@ -577,6 +577,31 @@ def test_placing_on_terrain_touches_and_settles(terrain):
     world.close()
 
 
+@pytest.mark.parametrize("terrain", ["uphill", "downhill"])
+def test_the_gait_on_slopes_stays_on_the_ground(terrain):
+    """Regression: under the hand-engineered gait on the slopes a rod end fell through the
+    ground after ~5 s and cable tensions reached ~10 kN.  8 s of it: every node's end-cap
+    centre stays above the surface (a rod radius at rest), tensions stay near their normal
+    peaks (~0.5 kN)."""
+    import gymnasium as gym
+
+    from sb3_mdgps.baselines.hand_engineered import PunctuatedRollingAgent
+
+    agent = PunctuatedRollingAgent()
+    env = gym.make("SuperBall-v0", scenario=terrain, **agent.env_kwargs).unwrapped
+    obs, info = env.reset(seed=0, options={"face": 0})
+    state, lowest = None, np.inf
+    for k in range(80):
+        action, state = agent.predict(obs, state, episode_start=np.array([k == 0]))
+        obs, _, _, _, info = env.step(action)
+        nodes = env.robot.node_positions()
+        clearance = nodes[:, 2] - [env.world.ground_height(x, y) for x, y in nodes[:, :2]]
+        lowest = min(lowest, float(clearance.min()))
+    env.close()
+    assert lowest > 0.5 * NORMAL.rod_radius
+    assert info["max_tension"] < 1000.0
+
+
 # ---------------------------------------------------------------------- snapshots
 def test_save_restore_is_bit_for_bit():
     world = World("hilly")
