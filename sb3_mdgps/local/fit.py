@@ -59,6 +59,7 @@ def fit_dynamics(
     *,
     regularization: float = 1e-6,
     min_variance: float = 1e-6,
+    relative_regularization: float = 0.0,
 ) -> LinearDynamics:
     """Fit x_{t+1} ~ N(Fm_t [x_t; u_t] + fv_t, cov_t) to N trajectories.
 
@@ -80,6 +81,10 @@ def fit_dynamics(
             with these (and recent) samples.
         regularization: added to the diagonal of the [x_t; u_t] block before conditioning
             (the diagonal only; the reference added it to every entry).
+        relative_regularization: r >= 0; each variance on the diagonal of the [x_t; u_t]
+            block is also multiplied by (1 + r) before conditioning: a ridge in units of
+            each dimension's own variance, so it acts alike on positions (m), velocities
+            (m/s) and actions, unlike the absolute ``regularization``.
         min_variance: added to the diagonal of the noise and initial-state covariances so
             they stay positive definite when the data determine them exactly.
 
@@ -92,9 +97,10 @@ def fit_dynamics(
     dXU = D - dX
     if prior is None and N < 2:
         raise ValueError(f"fit_dynamics needs N >= 2 samples without a prior, got N={N}")
-    if regularization < 0 or min_variance < 0:
+    if regularization < 0 or min_variance < 0 or relative_regularization < 0:
         raise ValueError(
-            f"regularization and min_variance must be >= 0, got {regularization}, {min_variance}"
+            f"regularization, min_variance and relative_regularization must be >= 0, got "
+            f"{regularization}, {min_variance}, {relative_regularization}"
         )
 
     Zt = np.ascontiguousarray(np.swapaxes(Z, 0, 1))  # (T, N, D)
@@ -116,6 +122,9 @@ def fit_dynamics(
 
     # Only the blocks used below are symmetrised (the full (T, D, D) pass is costly).
     a = symmetrize(sigma[:, :dXU, :dXU]) + regularization * np.eye(dXU)
+    if relative_regularization > 0:
+        diag = np.einsum("tii->ti", a)  # a writable view of each step's diagonal
+        diag *= 1.0 + relative_regularization
     b = sigma[:, :dXU, dXU:]
     Fm = np.swapaxes(np.linalg.solve(a, b), 1, 2)  # (T, dX, dXU)
     fv = mean[:, dXU:] - np.einsum("tij,tj->ti", Fm, mean[:, :dXU])

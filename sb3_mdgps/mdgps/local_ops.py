@@ -44,10 +44,12 @@ def make_dynamics_prior(kwargs: dict[str, Any]) -> Any:
     return GMMPrior(**kwargs)
 
 
-def fit_dynamics_with_prior(X: np.ndarray, U: np.ndarray, prior: Any) -> LinearDynamics:
+def fit_dynamics_with_prior(
+    X: np.ndarray, U: np.ndarray, prior: Any, relative_regularization: float
+) -> LinearDynamics:
     """Update ``prior`` with this iteration's transitions and fit the dynamics to X (N, T+1,
-    dX), U (N, T, dU) under it."""
+    dX), U (N, T, dU) under it, the [x; u] variances scaled by 1 + relative_regularization."""
     from sb3_mdgps.local import fit_dynamics
 
     prior.update(X, U)
-    return fit_dynamics(X, U, prior=prior)
+    return fit_dynamics(X, U, prior=prior, relative_regularization=relative_regularization)

@@ -40,6 +40,15 @@ from sb3_mdgps.mdgps.supervised import train_global_policy
 SelfMDGPS = TypeVar("SelfMDGPS", bound="MDGPS")
 Key = tuple[int, int]  # (condition, segment)
 
+#: Ridge of each step's dynamics fit, in units of each [x; u] dimension's own variance
+#: (``relative_regularization`` of :func:`sb3_mdgps.local.fit_dynamics`).  SuperBall-v0,
+#: face 0, 15 samples of 50 steps, zero-mean controller: with the absolute 1e-6 alone the
+#: fitted transitions have spectral radius ~1.35 per step, their mean trajectory drifts up to
+#: 275 from the samples' mean and the controller's own expected cost reads 295 against 47
+#: sampled; with 0.1 the radius is ~1.13, the drift 11 and the expected cost 38.  A ridge
+#: biases gains towards zero (by 1/(1 + r) for orthogonal inputs): pass 0 for a system whose
+#: dynamics are exactly linear (the point-mass toy).
+DEFAULT_DYNAMICS_REGULARIZATION = 0.1
 #: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
 NEW_MULT_BOUNDS = (0.1, 5.0)
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
@@ -97,6 +106,9 @@ class MDGPS(BaseAlgorithm):
     :param policy_prior_strength: prior strength of the policy linearisation.
     :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior
         (:class:`sb3_mdgps.local.GMMPrior`), over :data:`DEFAULT_DYNAMICS_PRIOR`.
+    :param dynamics_regularization: ridge of each step's dynamics fit relative to each
+        [x; u] variance (:data:`DEFAULT_DYNAMICS_REGULARIZATION`); 0 keeps only the fit's
+        absolute 1e-6.
     :param clip_actions: clip sampled actions to the action space.
     """
 
@@ -123,6 +135,7 @@ class MDGPS(BaseAlgorithm):
         learning_rate: float | Schedule = 1e-3,
         policy_prior_strength: float = 1.0,
         dynamics_prior_kwargs: dict[str, Any] | None = None,
+        dynamics_regularization: float = DEFAULT_DYNAMICS_REGULARIZATION,
         clip_actions: bool = True,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
@@ -164,6 +177,9 @@ class MDGPS(BaseAlgorithm):
         ):
             if not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
+        reg = dynamics_regularization
+        if isinstance(reg, bool) or not (isinstance(reg, (int, float)) and reg >= 0):
+            raise ValueError(f"dynamics_regularization must be >= 0, got {reg!r}")
         if not max_step_mult >= min_step_mult:
             raise ValueError(
                 f"max_step_mult must be >= min_step_mult={min_step_mult}, got {max_step_mult!r}"
@@ -191,6 +207,7 @@ class MDGPS(BaseAlgorithm):
         self.batch_size = int(batch_size)
         self.policy_prior_strength = float(policy_prior_strength)
         self.dynamics_prior_kwargs = {**DEFAULT_DYNAMICS_PRIOR, **(dynamics_prior_kwargs or {})}
+        self.dynamics_regularization = float(dynamics_regularization)
         self.clip_actions = bool(clip_actions)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
@@ -450,7 +467,9 @@ class MDGPS(BaseAlgorithm):
                     "U": U,
                     "O": np.stack([r.O for r in rolls]),  # (N, T, *obs_shape)
                     "cost": QuadraticCost.from_derivatives(X[:, :T], U, *stacked),
-                    "dynamics": local_ops.fit_dynamics_with_prior(X, U, prior),
+                    "dynamics": local_ops.fit_dynamics_with_prior(
+                        X, U, prior, self.dynamics_regularization
+                    ),
                     "sample_cost": stacked[0].sum(axis=1),  # (N,)
                     "distance": [r.last_info.get("distance") for r in rolls],
                 }

@@ -71,6 +71,26 @@ def test_fit_rejects_bad_input() -> None:
         fit_dynamics(np.zeros((2, 2, 2)), np.zeros((2, 2, 1)))
 
 
+@pytest.mark.parametrize("r", [0.0, 0.5, 3.0])
+def test_relative_ridge_shrinks_orthogonal_gains_by_one_plus_r(r: float) -> None:
+    # Zero-mean, mutually orthogonal x and u with equal variances: the ridge scales each
+    # variance by 1 + r, so the least-squares gains of x' = 2 x + 3 u shrink exactly by it.
+    x0 = np.array([1.0, -1.0, 1.0, -1.0])
+    u = np.array([1.0, 1.0, -1.0, -1.0])
+    X = np.stack([x0, 2.0 * x0 + 3.0 * u], axis=1)[:, :, None]  # (4, 2, 1)
+    dyn = fit_dynamics(X, u[:, None, None], regularization=0.0, relative_regularization=r)
+    np.testing.assert_allclose(dyn.Fm[0], [[2.0 / (1.0 + r), 3.0 / (1.0 + r)]], atol=1e-12)
+    # The variance the shrunk gains no longer explain is moved to the noise, not lost.
+    explained = (2.0**2 + 3.0**2) * (1.0 - 1.0 / (1.0 + r))
+    np.testing.assert_allclose(dyn.cov[0, 0, 0], explained + 1e-6, atol=1e-12)
+
+
+def test_negative_relative_ridge_is_named() -> None:
+    X, U = np.zeros((2, 3, 2)), np.zeros((2, 2, 1))
+    with pytest.raises(ValueError, match="relative_regularization.*-0.1"):
+        fit_dynamics(X, U, relative_regularization=-0.1)
+
+
 def held_out_error(dyn, X, U) -> float:
     """Mean squared one-step prediction error on held-out transitions."""
     pred = np.stack([dyn.predict(t, X[:, t], U[:, t]) for t in range(U.shape[1])], axis=1)

@@ -89,6 +89,7 @@ def test_more_than_one_env_is_refused() -> None:
         ({"noise_smoothing": -1.0}, "noise_smoothing"),
         ({"on_policy_from": -2}, "on_policy_from"),
         ({"batch_size": 0}, "batch_size"),
+        ({"dynamics_regularization": -0.1}, "dynamics_regularization"),
     ],
 )
 def test_bad_hyperparameters_are_named(kwargs: dict, name: str) -> None:

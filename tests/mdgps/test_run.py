@@ -22,6 +22,7 @@ def test_global_policy_reaches_optimal_cost_from_every_start() -> None:
         n_segments=L,
         segment_delay=1,
         policy_train_steps=400,
+        dynamics_regularization=0.0,  # exactly linear dynamics: an unbiased fit is optimal
         seed=0,
     )
     eval_env = gym.make("PointMass-v0")
