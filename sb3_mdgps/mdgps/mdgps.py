@@ -49,6 +49,13 @@ Key = tuple[int, int]  # (condition, segment)
 #: biases gains towards zero (by 1/(1 + r) for orthogonal inputs): pass 0 for a system whose
 #: dynamics are exactly linear (the point-mass toy).
 DEFAULT_DYNAMICS_REGULARIZATION = 0.1
+#: Lower bound of the step multiplier.  The step rule compares the improvement the fitted
+#: (linear) model predicts for the new controllers with the one then measured; on
+#: SuperBall-v0 the model promises 2-10x what the next samples deliver (its linear cost lets
+#: the LQR exploit model error), so the rule shrinks the step every iteration and, at the
+#: paper's floor of 0.1, six faces x one segment stall (global policy -0.1 m in 60 s after 6
+#: iterations); with the floor at 1 the same run rolls 5.9 m in 60 s on average.
+DEFAULT_MIN_STEP_MULT = 1.0
 #: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
 NEW_MULT_BOUNDS = (0.1, 5.0)
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
@@ -97,7 +104,8 @@ class MDGPS(BaseAlgorithm):
         local controllers (None: never).
     :param init_var: variance of the initial controllers u ~ N(0, init_var I).
     :param base_kl_step: KL bound per time step; epsilon = base_kl_step * step_mult * T.
-    :param min_step_mult: lower bound of the step multiplier (paper's SUPERball code: 0.1).
+    :param min_step_mult: lower bound of the step multiplier (paper's SUPERball code: 0.1;
+        see :data:`DEFAULT_MIN_STEP_MULT`).
     :param max_step_mult: upper bound of the step multiplier.
     :param noise_smoothing: sigma (steps) of the Gaussian filter on the exploration noise.
     :param policy_train_steps: S-step minibatch steps per iteration.
@@ -127,7 +135,7 @@ class MDGPS(BaseAlgorithm):
         on_policy_from: int | None = 1,
         init_var: float = 1.0,
         base_kl_step: float = 1.0,
-        min_step_mult: float = 0.1,
+        min_step_mult: float = DEFAULT_MIN_STEP_MULT,
         max_step_mult: float = 10.0,
         noise_smoothing: float = 2.0,
         policy_train_steps: int = 5000,
