@@ -21,7 +21,9 @@ SuperBall-v0:
   on_policy_from: 1
   init_var: 1.0
   base_kl_step: 1.0
-  min_step_mult: 0.1
+  # floor 1, not the paper code's 0.1: the fitted model over-promises on the linear cost and a
+  # 0.1 floor stalls six faces (benchmarks/results/mdgps_step_floor.json: -0.10 m vs 5.91 m)
+  min_step_mult: 1.0
   max_step_mult: 10.0
   noise_smoothing: 2.0
   policy_train_steps: 5000
