@@ -6,6 +6,7 @@ import numpy as np
 
 from envs.superball.geometry import N_NODES, RING_FACES
 from envs.superball.state import NODE_POS, STATE_DIM
+from sb3_mdgps.baselines.base import AgentState, batch_observation, episode_starts
 
 #: (6, 3) node indices of the ring faces, in :data:`geometry.RING_FACES` (rolling) order.
 RING_FACE_NODES: np.ndarray = np.array([nodes for nodes, _ in RING_FACES], dtype=np.int64)
@@ -46,3 +47,25 @@ def ring_progress(faces: np.ndarray, dt: float) -> tuple[int, float]:
             current = int(face)  # skipped or jumped (not a flop); follow the robot
     times.append((f.size - 1) * dt)
     return len(times) - 2, float(np.diff(times).max())
+
+
+def face_clock(
+    observation: np.ndarray, state: AgentState, episode_start: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The clock of an open-loop agent that plays a timetable from its episode's start face.
+
+    Returns ``(face, step, single)``: per env the ring face its episode started on (read from
+    the 96-D state observation at the episode's first step) and the control steps since then,
+    carried in SB3's recurrent ``state`` as ``(face, step)``; ``single`` is whether the
+    observation was unbatched.
+    """
+    obs, single = batch_observation(observation, STATE_DIM)
+    n = obs.shape[0]
+    starts = episode_starts(episode_start, n, state)
+    if state is None:
+        face, step = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    else:
+        face, step = state[0].copy(), state[1] + 1
+    face[starts] = ground_ring_face(obs[starts])
+    step[starts] = 0
+    return face, step, single

@@ -25,14 +25,11 @@ import numpy as np
 
 from envs.superball.env import CONTROL_DT
 from envs.superball.geometry import N_ACTUATED
-from envs.superball.state import STATE_DIM
 from sb3_mdgps.baselines.base import (
     OPEN_LOOP_ENV_KWARGS,
     AgentState,
-    batch_observation,
-    episode_starts,
 )
-from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, ground_ring_face
+from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, face_clock
 
 
 @dataclass(frozen=True)
@@ -113,14 +110,6 @@ class PunctuatedRollingAgent:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, AgentState]:
-        obs, single = batch_observation(observation, STATE_DIM)
-        n = obs.shape[0]
-        starts = episode_starts(episode_start, n, state)
-        if state is None:
-            face, step = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        else:
-            face, step = state[0].copy(), state[1] + 1
-        face[starts] = ground_ring_face(obs[starts])
-        step[starts] = 0
+        face, step, single = face_clock(observation, state, episode_start)
         actions = self.actions_at(face, step)
         return (actions[0] if single else actions), (face, step)

@@ -17,15 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from envs.superball.state import STATE_DIM
 from sb3_mdgps.baselines.base import (
     OPEN_LOOP_ENV_KWARGS,
     Agent,
     AgentState,
-    batch_observation,
-    episode_starts,
 )
-from sb3_mdgps.baselines.faces import ground_ring_face
+from sb3_mdgps.baselines.faces import face_clock
 
 
 class OpenLoopMeanAgent:
@@ -51,15 +48,7 @@ class OpenLoopMeanAgent:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, AgentState]:
-        obs, single = batch_observation(observation, STATE_DIM)
-        n = obs.shape[0]
-        starts = episode_starts(episode_start, n, state)
-        if state is None:
-            face, step = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        else:
-            face, step = state[0].copy(), state[1] + 1
-        face[starts] = ground_ring_face(obs[starts])
-        step[starts] = 0
+        face, step, single = face_clock(observation, state, episode_start)
         missing = sorted(set(face.tolist()) - set(self.sequences))
         if missing:
             raise ValueError(
