@@ -30,6 +30,7 @@ _EZ = np.array([0.0, 0.0, 1.0])
 _physics_step = kn.physics_step  # module-level name: one lookup less in the hot path
 _TORQUE, _CENTRE = g.N_RODS, 2 * g.N_RODS  # first torque and centre rows of the wrenches
 _CLEAR_HEIGHT = 100.0  # m: lift that takes every rod clear of the terrain and of other robots
+_ROD_SPACING = 5.0  # m, extra lift per rod: clear of each other too (> a rod's length)
 
 
 def _check_params(p: SuperBallParams) -> None:
@@ -107,12 +108,10 @@ class SuperBallRobot:
 
     # ------------------------------------------------------------------ construction
     def _create_bodies(self) -> list[int]:
-        """Six capsules (axis = local z, end-cap centres at the nodes) with NTRT's friction,
-        restitution and solid-cylinder inertia, parked above the origin until placed."""
+        """Six rods (:func:`rod_collision_shape`) with NTRT's friction, restitution and
+        solid-cylinder inertia, parked above the origin until placed."""
         p, c = self.params, self._client
-        shape = pb.createCollisionShape(
-            pb.GEOM_CAPSULE, radius=p.rod_radius, height=p.rod_length, physicsClientId=c
-        )
+        shape = rod_collision_shape(p, c)
         # a visual shape for the GUI and for offscreen (TinyRenderer) images alike
         visual = pb.createVisualShape(
             pb.GEOM_CAPSULE, radius=p.rod_radius, length=p.rod_length,
@@ -393,13 +392,15 @@ class SuperBallRobot:
         """Forget this robot's contacts: PyBullet keeps contact manifolds, with their
         warm-start impulses, across teleports, so without this a placement would depend on
         what the robot touched before.  Lifting the rods clear and running collision
-        detection drops them (the rods are left lifted)."""
+        detection drops them (the rods are left lifted).  The rods are lifted apart as well:
+        the rod-rod pairs of compound shapes keep state that saveState does not hold."""
         c = self._client
         self._rows_version = -1  # teleported: the cached read is stale
-        for body in self._body_ids:
+        for k, body in enumerate(self._body_ids):
             pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+            lift = _CLEAR_HEIGHT + k * _ROD_SPACING
             pb.resetBasePositionAndOrientation(
-                body, [pos[0], pos[1], pos[2] + _CLEAR_HEIGHT], orn, physicsClientId=c
+                body, [pos[0], pos[1], pos[2] + lift], orn, physicsClientId=c
             )
         pb.performCollisionDetection(physicsClientId=c)
 
@@ -421,3 +422,21 @@ class SuperBallRobot:
         self._last_tension[:] = s["last_tension"]
         self._motors[kn.MAX_TENSION] = s["max_tension"]
         self._motors[kn.IDLE] = float(s["motors_idle"])
+
+
+def rod_collision_shape(params: SuperBallParams, client: int) -> int:
+    """A rod's collision shape: a capsule (axis = local z, end-cap centres at +-length/2)
+    plus its own two end-cap spheres.
+
+    The spheres add no surface (a capsule is a cylinder and those two spheres), only
+    contacts: Bullet's capsule-vs-ground manifold pumps energy into a rod rolling on its side
+    (a lone rod on the plane went 0.035 -> 0.69 m/s in 20 s, sunk 9 mm), while a sphere's
+    contact is one exact point, and the end caps are what touches the ground.
+    """
+    half = 0.5 * params.rod_length
+    return pb.createCollisionShapeArray(
+        [pb.GEOM_CAPSULE, pb.GEOM_SPHERE, pb.GEOM_SPHERE],
+        radii=[params.rod_radius] * 3, lengths=[params.rod_length, 0.0, 0.0],
+        collisionFramePositions=[[0.0, 0.0, 0.0], [0.0, 0.0, -half], [0.0, 0.0, half]],
+        physicsClientId=client,
+    )

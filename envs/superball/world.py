@@ -5,14 +5,12 @@ Terrains (paper, Section V.B, Table I): ``flat``; ``hilly`` with 0.1 m hills; ``
 world: :meth:`World.step` applies every robot's motor update and cable forces, then advances
 PyBullet once.
 
-The hills and the slopes are triangle heightfields; only ``flat`` is Bullet's static plane.
-A capsule rolling on that plane gains energy and sinks into it at our 10 ms step (measured: a
-rod set rolling at 0.035 m/s reaches ~0.8 m/s within 4 s, 1.2-1.6 cm deep).  On the slopes
-the gait made the robot roll back and spin on its rods, and a rod end fell through the plane
-after ~6 s (tensions ~10 kN); on the heightfield every end cap stays above the surface
-(tests/envs/test_physics.py).  A planar slope is triangulated exactly at any cell size; we use
-the hills' 0.2 m grid, since capsule contacts on much larger triangles lose accuracy (with 1 m
-cells a rod end sank ~7 cm under the gait uphill).
+The hills and the slopes are triangle heightfields, ``flat`` is Bullet's static plane.  The
+rods' collision shape (robot.py) carries its end caps as spheres: with the bare capsule a rod
+rolling on its side gained energy and sank into the plane at our 10 ms step, and on the slopes
+a rod end fell through after ~6 s of the gait.  A planar slope is triangulated exactly at any
+cell size; we use the hills' 0.2 m grid, since capsule contacts on much larger triangles lose
+accuracy (with 1 m cells a rod end sank ~7 cm under the gait uphill).
 """
 
 from __future__ import annotations
@@ -236,7 +234,13 @@ class World:
         when no longer needed.
         """
         sid = pb.saveState(physicsClientId=self.client)
-        return sid, self.time, [r.get_internal_state() for r in self.robots]
+        token = (sid, self.time, [r.get_internal_state() for r in self.robots])
+        # PyBullet restores every contact's warm start except those of the rods' compound
+        # shapes on a heightfield (a hilly run differed by 1 cm within 2 s): continue from
+        # the restored state here too, so that every continuation is the same.  On the plane
+        # the restore is exact and this changes nothing.
+        self.restore_state(token)
+        return token
 
     def restore_state(self, token: tuple[int, float, list[dict[str, Any]]]) -> None:
         """Return bit-for-bit to a :meth:`save_state` snapshot of this world."""

@@ -8,10 +8,10 @@ import pytest
 
 from envs.superball import geometry as g
 from envs.superball import kernel
-from envs.superball.cables import CableNetwork, cable_tension, motor_step
+from envs.superball.cables import CableNetwork, cable_tension, motor_step, rod_inertia
 from envs.superball.equilibrium import settled_configuration
 from envs.superball.params import HEAVY, NORMAL
-from envs.superball.robot import SuperBallRobot
+from envs.superball.robot import SuperBallRobot, rod_collision_shape
 from envs.superball.state import STATE_DIM, build_state
 from envs.superball.world import DEFAULT_PHYSICS_DT, TERRAINS, World
 
@@ -789,4 +789,46 @@ def test_crude_flop_gait_matches_the_reference_trial():
         world.step_for(1.0)
     shift = robot.com() - start
     assert 3.0 < shift[0] < 4.5 and abs(shift[1]) < 0.3 * shift[0]
+    world.close()
+
+
+@pytest.mark.parametrize("terrain", ["flat", "uphill"])
+def test_a_rod_rolling_on_its_side_never_gains_energy(terrain):
+    """A lone rod (the robot's rod shape) rolled along the ground: kinetic + potential
+    energy only falls.  Bullet's capsule contact alone pumped such a rod from 0.035 to
+    0.69 m/s in 20 s on the plane; the end-cap spheres keep the contacts exact."""
+    p = NORMAL
+    world = World(terrain)
+    c = world.client
+    inertia_t, inertia_a = rod_inertia(p)
+    orn = pb.getQuaternionFromEuler([0.5 * np.pi, 0.0, 0.0])  # axis along y
+    rod = pb.createMultiBody(p.rod_mass, rod_collision_shape(p, c),
+                             basePosition=[0.0, 0.0, p.rod_radius + 1e-3],
+                             baseOrientation=orn, physicsClientId=c)
+    pb.changeDynamics(rod, -1, lateralFriction=p.rod_friction, restitution=p.restitution,
+                      linearDamping=0.0, angularDamping=0.0,
+                      localInertiaDiagonal=[inertia_t, inertia_t, inertia_a],
+                      physicsClientId=c)
+    world.step_for(0.5)
+    speed = 0.3  # m/s along +x (uphill), rolling without slipping
+    pb.resetBaseVelocity(rod, [speed, 0.0, 0.0], [0.0, speed / p.rod_radius, 0.0],
+                         physicsClientId=c)
+
+    def energy_and_clearance() -> tuple[float, float]:
+        (x, y, z), q = pb.getBasePositionAndOrientation(rod, physicsClientId=c)
+        v, w = (np.array(a) for a in pb.getBaseVelocity(rod, physicsClientId=c))
+        w_local = np.array(pb.getMatrixFromQuaternion(q)).reshape(3, 3).T @ w
+        kinetic = 0.5 * p.rod_mass * v @ v + 0.5 * (
+            inertia_t * (w_local[0] ** 2 + w_local[1] ** 2) + inertia_a * w_local[2] ** 2)
+        normal_z = world.ground_normal(x, y)[2]
+        clearance = (z - world.ground_height(x, y)) * normal_z
+        return kinetic + p.rod_mass * 9.81 * z, clearance
+
+    e0, _ = energy_and_clearance()
+    kinetic0 = 0.5 * p.rod_mass * speed**2 + 0.5 * inertia_a * (speed / p.rod_radius) ** 2
+    for _ in range(100):
+        world.step_for(0.1)
+        energy, clearance = energy_and_clearance()
+        assert energy - e0 < 0.02 * kinetic0
+        assert clearance > p.rod_radius - 2e-3  # not sunk into the ground
     world.close()
