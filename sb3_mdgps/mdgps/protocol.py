@@ -16,6 +16,10 @@ this through its ``env.unwrapped``:
     The full state, a 1-D float array of fixed length, in the ``info`` of ``reset`` and of
     every ``step``.  The observation may differ from it (the global policy only sees the
     observation).
+``info["action_projected"]`` (optional)
+    The action the environment applied, when it changes the one it was given (SuperBall's
+    safe-action projection): samples record it, so the dynamics and the costs are fitted to
+    what the system received.
 ``cost(X, U) -> (l, lx, lu, lxx, luu, lux)``
     Per-step cost (lower is better) of states ``X`` (T, dX) and actions ``U`` (T, dU), with
     shapes l (T,), lx (T, dX), lu (T, dU), lxx (T, dX, dX), luu (T, dU, dU), lux (T, dU, dX).

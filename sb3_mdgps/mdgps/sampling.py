@@ -52,7 +52,8 @@ def run_segment(
 
     :param noise: (T, dU) exploration noise, already smoothed in time.
     :param action_bounds: (low, high) to clip actions to, recorded clipped (what the
-        environment received), or None for no clipping.
+        environment received), or None for no clipping.  An env that reports
+        ``info["action_projected"]`` has that recorded instead.
     :param done_at_end: whether the last step ends the sample (reported as ``dones``).
     """
     name = type(env.unwrapped).__name__
@@ -76,6 +77,9 @@ def run_segment(
                 "terminate inside one"
             )
         X[t + 1] = state_from_info(info, name)
+        applied = info.get("action_projected")
+        if applied is not None:  # the env moved the action (protocol.py): record what it ran
+            U[t] = applied
         rewards[t] = reward
         done = done_at_end and t == T - 1
         hook_locals = {

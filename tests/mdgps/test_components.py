@@ -84,3 +84,29 @@ def test_step_rule(predicted: float, actual: float, expected: float) -> None:
 
     assert next_step_mult(1.0, predicted, actual, (0.01, 10.0)) == pytest.approx(expected)
     assert next_step_mult(4.0, 1.0, 1.0, (0.01, 10.0)) == 10.0  # clipped to the bounds
+
+
+class _HalvingProjection(gym.Wrapper):
+    """Applies half of each action and says so, as SuperBall's safe-action projection does."""
+
+    def step(self, action):
+        applied = 0.5 * np.asarray(action)
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        return obs, reward, terminated, truncated, {**info, "action_projected": applied}
+
+
+def test_samples_record_the_action_the_env_applied() -> None:
+    from envs.point_mass import PointMassEnv
+    from sb3_mdgps.mdgps.sampling import run_segment
+
+    env = _HalvingProjection(PointMassEnv())
+    obs, info = env.reset(seed=0, options={"condition": 1})
+    T, dU = 6, env.action_space.shape[0]
+    noise = np.random.default_rng(0).normal(size=(T, dU))
+    rollout = run_segment(env, obs, info, lambda t, x, o, n: 0.4 * n, noise, None,
+                          lambda _: True, done_at_end=True)
+    np.testing.assert_allclose(rollout.U, 0.5 * 0.4 * noise)
+    # the recorded transitions are those of the applied actions: x' = A x + B u
+    A, B = env.unwrapped.linear_model()
+    np.testing.assert_allclose(rollout.X[1:], rollout.X[:-1] @ A.T + rollout.U @ B.T,
+                               atol=1e-10)
