@@ -7,9 +7,9 @@ A models directory holds one ``<name>.json`` per saved agent::
     {"kind": "zoo", "run": "logs/ppo/SuperBall-v0_1"}         # a run of sb3_mdgps.zoo
 
 (``algo`` may be ``"mdgps"`` for this package's saved global policies; a zoo entry may add
-``"env_id"`` and ``"checkpoint"`` (env steps), and a relative ``"run"`` is taken from the
-models directory). The built-in baselines ``hand_engineered`` and ``do_nothing`` need no
-files.
+``"env_id"`` and ``"checkpoint"`` (env steps, or ``"best"``: the run's best_model.zip), and a
+relative ``"run"`` is taken from the models directory). The built-in baselines
+``hand_engineered`` and ``do_nothing`` need no files.
 """
 
 from __future__ import annotations
@@ -34,14 +34,15 @@ KINDS = ("hand_engineered", "do_nothing", "open_loop", "sb3", "zoo")
 @dataclass(frozen=True)
 class AgentSpec:
     """How to build one agent: its table name, kind, file or run folder (if any), scenarios
-    it skips, and for zoo runs the env id and checkpoint (None: the final model)."""
+    it skips, and for zoo runs the env id and checkpoint (None: the final model; a step count;
+    "best": the run's best_model.zip)."""
 
     name: str
     kind: str
     path: str | None = None
     skip: tuple[str, ...] = field(default=())
     env_id: str = "SuperBall-v0"
-    checkpoint: int | None = None
+    checkpoint: int | str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:

@@ -54,8 +54,9 @@ def load_vecnormalize(path: Path) -> VecNormalize:
     return stats
 
 
-def load_run_agent(paths: RunPaths, checkpoint: int | None = None) -> ZooAgent:
-    """The final model of a run, or its checkpoint at ``checkpoint`` env steps."""
+def load_run_agent(paths: RunPaths, checkpoint: int | str | None = None) -> ZooAgent:
+    """The final model of a run, its checkpoint at ``checkpoint`` env steps, or with
+    ``checkpoint="best"`` the model of its best evaluation during training."""
     import yaml
 
     if not paths.config.is_file() or not paths.args.is_file():
@@ -65,6 +66,13 @@ def load_run_agent(paths: RunPaths, checkpoint: int | None = None) -> ZooAgent:
                           str(paths.config))
     if checkpoint is None:
         model_path, norm_path = paths.model, paths.vecnormalize
+    elif checkpoint == "best":
+        model_path, norm_path = paths.best_model, paths.best_vecnormalize
+        if not model_path.is_file():
+            raise FileNotFoundError(f"{paths.root} has no {model_path.name} (trained without "
+                                    "--eval-freq?)")
+    elif isinstance(checkpoint, str):
+        raise ValueError(f"checkpoint must be a step count or 'best', got {checkpoint!r}")
     else:
         model_path = paths.checkpoint(checkpoint)
         norm_path = paths.checkpoint(checkpoint, "vecnormalize_", "pkl")

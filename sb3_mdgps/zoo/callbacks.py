@@ -110,6 +110,9 @@ class HarnessEvalCallback(BaseCallback):
     and ``max_tension`` (n, trials) in N.
 
     :param history: evaluations of an interrupted run to continue (see ``--resume``).
+    :param best_model: where to save the model whenever an evaluation's mean distance is the
+        best so far (with its VecNormalize statistics beside it), as rl-baselines3-zoo keeps
+        ``best_model.zip``; None saves nothing.
     """
 
     def __init__(
@@ -122,6 +125,7 @@ class HarnessEvalCallback(BaseCallback):
         seconds: float = 60.0,
         seed: int = 0,
         history: dict[str, np.ndarray] | None = None,
+        best_model: Path | None = None,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
@@ -137,6 +141,9 @@ class HarnessEvalCallback(BaseCallback):
             for key in EVAL_KEYS:
                 self._rows[key] = list(history[key])
         self._wall_offset = float(self._rows["walltime"][-1]) if self._rows["walltime"] else 0.0
+        self.best_model = None if best_model is None else Path(best_model)
+        self.best_mean = max((float(np.mean(r)) for r in self._rows["results"]),
+                             default=-np.inf)
         self._started = 0.0
         self._eval_time = 0.0
 
@@ -170,6 +177,11 @@ class HarnessEvalCallback(BaseCallback):
         self._rows["walltime"].append(wall)
         self._rows["max_tension"].append([t.max_tension for t in result.trials])
         save_evaluations(self.path, {k: np.asarray(v) for k, v in self._rows.items()})
+        mean = float(np.mean(result.distances))
+        if mean > self.best_mean:
+            self.best_mean = mean
+            if self.best_model is not None:
+                self._save_best(norm)
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
         self._eval_time += time.perf_counter() - t0
         self.logger.record("eval/distance_mean", float(np.mean(result.distances)))
@@ -179,6 +191,17 @@ class HarnessEvalCallback(BaseCallback):
                 f"eval at {self.num_timesteps} steps: distance "
                 f"{np.mean(result.distances):.3f} +- {np.std(result.distances):.3f} m"
             )
+
+    def _save_best(self, norm: Any) -> None:
+        # written beside and renamed over, so a crash never leaves half a best model
+        tmp = self.best_model.with_name(self.best_model.stem + ".tmp.zip")
+        self.model.save(tmp)
+        if norm is not None:
+            norm_path = self.best_model.with_name(self.best_model.stem + "_vecnormalize.pkl")
+            norm_tmp = norm_path.with_name(norm_path.name + ".tmp")
+            norm.save(str(norm_tmp))
+            os.replace(norm_tmp, norm_path)
+        os.replace(tmp, self.best_model)
 
     def _on_rollout_start(self) -> None:
         if self.num_timesteps >= self._next:

@@ -54,6 +54,8 @@ def _evaluate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--exp-id", type=int, default=0, help="run id (0: latest)")
     p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEPS",
                    help="evaluate the checkpoint at STEPS instead of the final model")
+    p.add_argument("--load-best", action="store_true",
+                   help="evaluate best_model.zip (the best evaluation during training)")
     p.add_argument("--scenario", default=None, help="Table I preset (default normal)")
     p.add_argument("--n-trials", type=int, default=5)
     p.add_argument("--seconds", type=float, default=60.0)
@@ -147,8 +149,11 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     from sb3_mdgps.zoo.evaluate import evaluate_run
 
+    if args.load_best and args.load_checkpoint is not None:
+        raise SystemExit("error: --load-best and --load-checkpoint exclude each other")
+    checkpoint = "best" if args.load_best else args.load_checkpoint
     result = evaluate_run(
-        args.log_folder, args.algo, args.env, args.exp_id, args.load_checkpoint, args.scenario,
+        args.log_folder, args.algo, args.env, args.exp_id, checkpoint, args.scenario,
         args.n_trials, args.seconds, args.seed, args.out,
     )
     for t in result.trials:

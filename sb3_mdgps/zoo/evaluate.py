@@ -18,14 +18,15 @@ def evaluate_run(
     algo: str,
     env_id: str,
     exp_id: int = 0,
-    checkpoint: int | None = None,
+    checkpoint: int | str | None = None,
     scenario: str | None = None,
     n_trials: int = 5,
     seconds: float = 60.0,
     seed: int = 0,
     out: str | Path | None = None,
 ) -> EvalResult:
-    """Harness evaluation of run ``exp_id`` (0: latest): its final model or a checkpoint.
+    """Harness evaluation of run ``exp_id`` (0: latest): its final model, a checkpoint, or
+    (``checkpoint="best"``) its best model.
 
     With ``out``, the trials are written to that JSON file (with the run and model used).
     """
@@ -40,7 +41,8 @@ def evaluate_run(
         out.parent.mkdir(parents=True, exist_ok=True)
         record = {
             "run": str(paths.root),
-            "model": "final" if checkpoint is None else f"checkpoint {checkpoint}",
+            "model": ("final" if checkpoint is None else "best" if checkpoint == "best"
+                      else f"checkpoint {checkpoint}"),
             "env_kwargs": agent.env_kwargs,
             "args": yaml.safe_load(paths.args.read_text()),
             "scenario": scen.name,

@@ -10,6 +10,8 @@
         rl_model_replay_buffer_<steps>_steps.pkl, rl_model_vecnormalize_<steps>_steps.pkl
         <rank>.monitor.csv                 episodes of each training env
         evaluations.npz                    harness evaluations during training
+        best_model.zip                     the model of the best evaluation (mean distance),
+        best_model_vecnormalize.pkl        and its VecNormalize statistics (with normalize)
         tensorboard/                       TensorBoard events (and progress.csv)
 
 ``<n>`` counts up from 1 per (algo, env) in LOGDIR.
@@ -70,6 +72,14 @@ class RunPaths:
     @property
     def evaluations(self) -> Path:
         return self.root / "evaluations.npz"
+
+    @property
+    def best_model(self) -> Path:
+        return self.root / "best_model.zip"
+
+    @property
+    def best_vecnormalize(self) -> Path:
+        return self.root / "best_model_vecnormalize.pkl"
 
     @property
     def tensorboard(self) -> Path:

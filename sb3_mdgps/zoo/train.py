@@ -143,7 +143,8 @@ def _callbacks(
                 options.eval_freq, paths.evaluations, eval_scenario(options.env,
                                                                     options.eval_scenario),
                 agent_env_kwargs(config), options.eval_trials, options.eval_seconds,
-                options.eval_seed, history=history, verbose=options.verbose,
+                options.eval_seed, history=history, best_model=paths.best_model,
+                verbose=options.verbose,
             )
         )
     return out

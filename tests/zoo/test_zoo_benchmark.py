@@ -53,6 +53,28 @@ def test_evaluations_are_the_harness_on_the_trained_policy(tmp_path, conf_dir):
     np.testing.assert_allclose(again.distances, evals["results"][-1], rtol=0, atol=1e-12)
 
 
+def test_best_model_is_the_best_evaluation(tmp_path, conf_dir, capsys):
+    opts = TrainOptions(algo="ppo", conf=str(conf_dir / "ppo.yml"), n_timesteps=32,
+                        log_folder=str(tmp_path), eval_freq=8, eval_trials=2, eval_seconds=0.3,
+                        eval_seed=5, save_freq=8, verbose=0)
+    paths = train(opts)
+    evals = load_evaluations(paths.evaluations)
+    means = evals["results"].mean(axis=1)
+    best = int(np.argmax(means))  # the first of equal bests, as a strict ">" keeps it
+    assert paths.best_model.is_file() and paths.best_vecnormalize.is_file()
+    scen = eval_scenario("SuperBall-v0", None)
+    again = evaluate(load_run_agent(paths, "best"), scen, n_trials=2, seconds=0.3, seed=5)
+    np.testing.assert_allclose(again.distances, evals["results"][best], rtol=0, atol=1e-12)
+    step = int(evals["timesteps"][best])
+    if step > 0:  # the same model as the checkpoint taken at that evaluation
+        at_best = evaluate(load_run_agent(paths, step), scen, n_trials=2, seconds=0.3, seed=5)
+        np.testing.assert_array_equal(at_best.distances, again.distances)
+    assert main(["evaluate", "--algo", "ppo", "-f", str(tmp_path), "--load-best",
+                 "--n-trials", "1", "--seconds", "0.2"]) == 0
+    with pytest.raises(ValueError, match="'bets'"):
+        load_run_agent(paths, "bets")
+
+
 def test_evaluate_subcommand_writes_the_trials(tmp_path, conf_dir, capsys):
     train(TrainOptions(algo="sac", conf=str(conf_dir / "sac.yml"), n_timesteps=16,
                        log_folder=str(tmp_path), save_freq=8, verbose=0))
