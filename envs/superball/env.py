@@ -12,6 +12,7 @@ The env also implements the MDGPS environment protocol (``n_conditions``, ``snap
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import gymnasium as gym
@@ -67,6 +68,23 @@ class _EnvSnapshot:
     held_targets: np.ndarray
 
 
+def _check_initial_faces(faces: Sequence[int] | None) -> tuple[int, ...]:
+    if faces is None:
+        return tuple(range(N_CONDITIONS))
+    out = tuple(faces) if isinstance(faces, (list, tuple)) else None
+    if (
+        not out
+        or any(isinstance(f, bool) or not isinstance(f, (int, np.integer)) for f in out)
+        or any(not 0 <= f < N_CONDITIONS for f in out)
+        or len(set(out)) != len(out)
+    ):
+        raise ValueError(
+            f"initial_faces must be a non-empty list of distinct ring faces in "
+            f"0..{N_CONDITIONS - 1}, got {faces!r}"
+        )
+    return tuple(int(f) for f in out)
+
+
 class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
     """Gymnasium env of SUPERball in PyBullet.
 
@@ -78,6 +96,9 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             preset's field (``None`` keeps the preset's value).  ``failed_end_cap`` (0..11):
             that end cap's sensors read as dropped and its motor ignores the commands,
             holding its reset angle (clipped into the command range).
+        initial_faces: the ring faces that are the MDGPS conditions (default all six, the
+            paper's six initial states; ``(0,)`` for its one-state policy): condition ``i``
+            is face ``initial_faces[i]``, and a plain ``reset()`` draws among them.
         velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
         physics_dt: physics step (s); ``None`` takes the world's default.
         safe_actions: keep the cable tensions safe (Sec. IV.A): an action whose static
@@ -112,6 +133,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         failed_end_cap: int | None = None,
         obs_noise: float | None = None,
         obs_dropout: float | None = None,
+        initial_faces: Sequence[int] | None = None,
         velocity_weight: float = DEFAULT_VELOCITY_WEIGHT,
         action_weight: float = DEFAULT_ACTION_WEIGHT,
         physics_dt: float | None = None,
@@ -143,7 +165,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self._render_size = (render_width, render_height)
         self.params: SuperBallParams = ROBOTS[self.scenario.robot]
-        self.n_conditions = N_CONDITIONS
+        self.initial_faces = _check_initial_faces(initial_faces)
+        self.n_conditions = len(self.initial_faces)
         self._cost = VelocityCost(velocity_weight=velocity_weight, action_weight=action_weight)
 
         world_kwargs: dict[str, Any] = {
@@ -193,10 +216,11 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset onto a ring face, or continue from a snapshot.
 
-        ``options``: ``{"face": i}`` or ``{"condition": i}`` (0..5) puts the robot at rest on
-        ring face i; ``{"snapshot": s}`` restores :meth:`snapshot`'s ``s`` bit-for-bit (its
-        noise generator too, unless ``seed`` is given as well).  With neither, the face is
-        drawn from the env's ``np_random``.
+        ``options``: ``{"face": i}`` (0..5) puts the robot at rest on ring face i, and
+        ``{"condition": i}`` on face ``initial_faces[i]`` (the same by default);
+        ``{"snapshot": s}`` restores :meth:`snapshot`'s ``s`` bit-for-bit (its noise
+        generator too, unless ``seed`` is given as well).  With neither, the face is drawn
+        among ``initial_faces`` from the env's ``np_random``.
         """
         super().reset(seed=seed)
         options = dict(options or {})
@@ -332,18 +356,19 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
     def _face_from_options(self, options: dict[str, Any]) -> int:
         given = {k: options[k] for k in ("face", "condition") if k in options}
         if not given:
-            return int(self.np_random.integers(N_CONDITIONS))
+            return self.initial_faces[int(self.np_random.integers(self.n_conditions))]
         values = set()
         for key, value in given.items():
+            n = N_CONDITIONS if key == "face" else self.n_conditions
             if (
                 isinstance(value, bool)
                 or not isinstance(value, (int, np.integer))
-                or not (0 <= value < N_CONDITIONS)
+                or not (0 <= value < n)
             ):
                 raise ValueError(
-                    f"reset option {key!r} must be an int in 0..{N_CONDITIONS - 1}, got {value!r}"
+                    f"reset option {key!r} must be an int in 0..{n - 1}, got {value!r}"
                 )
-            values.add(int(value))
+            values.add(int(value) if key == "face" else self.initial_faces[int(value)])
         if len(values) > 1:
             raise ValueError(f"reset options 'face' and 'condition' disagree: {given}")
         return values.pop()

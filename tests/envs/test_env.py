@@ -126,6 +126,24 @@ def test_face_and_condition_resets(make_env):
     assert min(np.abs(pos[i] - pos[j]).max() for i in range(6) for j in range(i)) > 1e-3
 
 
+def test_initial_faces_are_the_conditions():
+    env = gym.make("SuperBall-v0", initial_faces=[3, 1])
+    u = env.unwrapped
+    assert u.n_conditions == 2
+    assert env.reset(options={"condition": 0})[1]["face"] == 3
+    assert env.reset(options={"condition": 1})[1]["face"] == 1
+    assert env.reset(options={"face": 5})[1]["face"] == 5  # any face by name
+    assert {env.reset(seed=s)[1]["face"] for s in range(20)} == {1, 3}
+    with pytest.raises(ValueError, match="'condition' must be an int in 0..1, got 2"):
+        env.reset(options={"condition": 2})
+    with pytest.raises(ValueError, match="disagree"):
+        env.reset(options={"condition": 0, "face": 1})
+    env.close()
+    for bad in ([], [6], [1, 1], "0", [True]):
+        with pytest.raises(ValueError, match="initial_faces must be"):
+            gym.make("SuperBall-v0", initial_faces=bad)
+
+
 def test_plain_reset_draws_the_face_from_the_seed(make_env):
     env = make_env("limited")
     faces = [env.reset(seed=s)[1]["face"] for s in range(40)]
