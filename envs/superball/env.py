@@ -11,8 +11,8 @@ The env also implements the MDGPS environment protocol (``n_conditions``, ``snap
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import gymnasium as gym
