@@ -101,9 +101,10 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             is face ``initial_faces[i]``, and a plain ``reset()`` draws among them.
         velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
         physics_dt: physics step (s); ``None`` takes the world's default.
-        safe_actions: keep the cable tensions safe (Sec. IV.A): an action whose static
-            tensions exceed ``params.safe_tension_limit`` is replaced by its nearest (L1)
-            safe action, a safe one passes untouched; ``info["action_projected"]``,
+        safe_actions: keep the cable tensions safe (Sec. IV.A; on by default, as in the
+            paper's training and tests): an action whose static tensions exceed
+            ``params.safe_tension_limit`` is replaced by its nearest (L1) safe action, a safe
+            one passes untouched; ``info["action_projected"]``,
             ``info["action_moved"]`` and ``info["projection_distance"]`` report it.
         action_projector: the projector ``safe_actions`` uses; ``None`` takes
             ``envs.safety.load_default_projector(params)``, shared by the envs of a process.
@@ -137,7 +138,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         velocity_weight: float = DEFAULT_VELOCITY_WEIGHT,
         action_weight: float = DEFAULT_ACTION_WEIGHT,
         physics_dt: float | None = None,
-        safe_actions: bool = False,
+        safe_actions: bool = True,
         action_projector: ActionProjector | None = None,
         render_mode: str | None = None,
         render_width: int = rendering.DEFAULT_WIDTH,
