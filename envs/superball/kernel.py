@@ -1,6 +1,6 @@
 """The simulator's hot path, compiled: motor update, cable tensions, per-rod wrenches.
 
-Paper, Section III.A: SUPERball's 24 tension-only cables and 12 motors.  Every 10 ms physics
+Paper, Section III.A: SUPERball's 24 tension-only cables and 12 motors.  Every physics
 step the robot turns six rod states into six forces and six torques.  In
 numpy that is some 50 operations on arrays of 6 to 576 numbers, each paying more call overhead
 than arithmetic, so this module runs the same math as one compiled loop nest.  The readable

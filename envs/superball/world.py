@@ -7,7 +7,7 @@ PyBullet once.
 
 The hills and the slopes are triangle heightfields, ``flat`` is Bullet's static plane.  The
 rods' collision shape (robot.py) carries its end caps as spheres: with the bare capsule a rod
-rolling on its side gained energy and sank into the plane at our 10 ms step, and on the slopes
+rolling on its side gained energy and sank into the plane (at a 10 ms step), and on the slopes
 a rod end fell through after ~6 s of the gait.  A planar slope is triangulated exactly at any
 cell size; we use the hills' 0.2 m grid, since capsule contacts on much larger triangles lose
 accuracy (with 1 m cells a rod end sank ~7 cm under the gait uphill).
@@ -28,12 +28,15 @@ if TYPE_CHECKING:
 TERRAINS = ("flat", "hilly", "uphill", "downhill")
 
 STANDARD_GRAVITY = 9.81  # m/s^2 (NTRT uses 9.81)
-#: Physics step (s).  The cable damping is implicit (robot.py), so the limit is the explicit
-#: spring: omega_max dt < 2 with omega_max ~ 123 rad/s, i.e. dt < 16 ms; 10 ms keeps a 1.6x
-#: margin.  tests/envs/test_physics.py checks the margin, that a resting robot stays at rest
-#: and that halving the step moves a fixed cable sequence's result by < 5 % (about 2.5 %).
-DEFAULT_PHYSICS_DT = 0.01
-MAX_PHYSICS_DT = 0.015  # s, just under the springs' explicit limit (16 ms for the normal robot)
+#: Physics step (s).  The cable damping is implicit (robot.py), so the springs alone would allow
+#: omega_max dt < 2 with omega_max ~ 123 rad/s, i.e. dt < 16 ms.  The contacts set the limit:
+#: at 10 ms a learned gait that rolls fast, its rods spinning on their end caps at 30-50
+#: rad/s, drove an end cap 17 cm into the ground and the robot apart (9 of 20 evaluation
+#: trials; tensions ~10 kN); at 7.5 ms and 5 ms none of 50 did.  5 ms keeps a 1.5x margin.
+#: tests/envs/test_physics.py replays that gait's commands, checks that a resting robot stays
+#: at rest and that halving the step moves a fixed cable sequence's result by < 5 %.
+DEFAULT_PHYSICS_DT = 0.005
+MAX_PHYSICS_DT = 0.015  # s, just under the springs' explicit limit (16 ms; contacts: see above)
 HILL_HEIGHT = 0.1  # m, peak to trough (paper, Table I "hilly": 0.1 m hills)
 HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper gives none)
 #: m, heightfield cell size of the hills and slopes (10 cells a hill wavelength: facets within

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import gymnasium as gym
 import numpy as np
 import pybullet as pb
 import pytest
@@ -832,3 +835,23 @@ def test_a_rod_rolling_on_its_side_never_gains_energy(terrain):
         assert energy - e0 < 0.02 * kinetic0
         assert clearance > p.rod_radius - 2e-3  # not sunk into the ground
     world.close()
+
+
+def test_a_fast_learned_gait_keeps_the_robot_whole():
+    """Replays, open loop from face 3, the commands of a learned MDGPS gait that rolls fast
+    with its rods spinning on their end caps.  At a 10 ms step this sequence drove an end cap
+    17 cm into the ground after 39 s and tore the robot apart (5.5 kN); the default step must
+    keep every end cap on the ground and the tensions near the motors' cap."""
+    actions = np.load(Path(__file__).parent / "data" / "rolling_spin_actions.npy")
+    env = gym.make("SuperBall-v0", observation_mode="state", scenario="noise_0",
+                   safe_actions=False)
+    env.reset(options={"face": 3})
+    robot = env.unwrapped.robot
+    lowest = np.inf
+    for action in actions:
+        _, _, _, _, info = env.step(action)
+        lowest = min(lowest, float(robot.node_positions()[:, 2].min()))
+    env.close()
+    assert info["max_tension"] < 600.0
+    assert lowest > NORMAL.rod_radius - 0.015  # end caps sink at most 1.5 cm
+    assert info["distance"] > 2.0  # and it still rolls
