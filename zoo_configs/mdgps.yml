@@ -44,6 +44,18 @@ SuperBall-v0/limited:
   env_kwargs:
     observation_mode: limited
 
+# The paper's one-state policy (Table I column 3): limited observation, trained from ring face
+# 0 alone with a longer chain of six sequential 5-s segments (30 s), each starting 3
+# iterations after the one before: 35 iterations sample
+# 3 x 750 x (1 + 2 + 3 + 4 + 5) + 20 x 4,500 = 123,750 env steps.
+SuperBall-v0/limited_one_face:
+  n_timesteps: 123750
+  n_segments: 6
+  segment_delay: 3
+  env_kwargs:
+    observation_mode: limited
+    initial_faces: [0]
+
 # The global policy on the 96-D state itself (no sensor model).
 SuperBall-v0/state:
   env_kwargs:
