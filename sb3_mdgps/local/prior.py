@@ -150,8 +150,24 @@ class GMMPrior:
             means, covs = self._full_moments(data, gmm.predict_proba(features))
         self._means, self._covs = means, covs
         self._origin = data.mean(axis=0)
-        dev = means - self._origin
-        self._second = (covs + dev[:, :, None] * dev[:, None, :]).reshape(K, D * D)
+        self._second = self._second_moments()
+
+    def _second_moments(self) -> np.ndarray:
+        dev = self._means - self._origin
+        K, D = self._means.shape
+        return (self._covs + dev[:, :, None] * dev[:, None, :]).reshape(K, D * D)
+
+    def __getstate__(self) -> dict:
+        # the second moments are a function of the stored moments: recomputed on unpickling
+        # (bit for bit, the same operations) instead of doubling a checkpoint's size
+        state = self.__dict__.copy()
+        state["_second"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self._means is not None:
+            self._second = self._second_moments()
 
     def _new_gmm(self, K: int, warm_start: bool) -> GaussianMixture:
         return GaussianMixture(

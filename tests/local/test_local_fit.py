@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 from local_systems import random_matrix_with_radius, random_spd
@@ -139,6 +141,24 @@ def test_single_component_prior_is_the_data_moments(projection_dim) -> None:
     assert np.allclose(niw.mu0, Z.mean(axis=0), atol=1e-10)
     assert np.allclose(niw.Phi, 2.0 * cov, atol=1e-8)
     assert np.allclose(niw.m, 2.0) and np.allclose(niw.n0, 2.0)
+
+
+def test_pickled_prior_is_the_same_prior_without_its_derived_moments() -> None:
+    """A checkpoint holds the prior; its flattened second moments (as large as the
+    covariances) are recomputed on loading, bit for bit, rather than stored."""
+    rng = np.random.default_rng(4)
+    sys = LinearSystem(rng, T=5, dX=20, dU=4, noise=0.02, bend=0.3, time_varying=False)
+    prior = GMMPrior(min_samples_per_cluster=10, projection_dim=6)
+    prior.update(*sys.sample(20))
+    blob = pickle.dumps(prior)
+    restored = pickle.loads(blob)
+    np.testing.assert_array_equal(restored._second, prior._second)
+    points = transition_tuples(*sys.sample(3)).swapaxes(0, 1)
+    a, b = prior.eval(points), restored.eval(points)
+    for field in ("mu0", "Phi", "m", "n0"):  # (BLAS may round unpickled arrays differently)
+        np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-12, atol=0)
+    kept = sum(z.nbytes for z in prior._trajectories)
+    assert len(blob) < kept + 1.5 * prior._covs.nbytes  # no second copy of the moments
 
 
 def test_strong_prior_dominates_the_fit() -> None:
