@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -63,9 +64,13 @@ def train_sb3(
 
 
 def _json_ready(kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    bad = {k: v for k, v in kwargs.items() if not isinstance(v, str | int | float | bool | None)}
+    def scalar(v: Any) -> bool:
+        return isinstance(v, str | int | float | bool | None)
+
+    bad = {k: v for k, v in kwargs.items()
+           if not (scalar(v) or (isinstance(v, list | tuple) and all(map(scalar, v))))}
     if bad:
-        raise TypeError(f"env options must be JSON scalars to be saved, got {bad}")
+        raise TypeError(f"env options must be JSON scalars or lists of them, got {bad}")
     return dict(kwargs)
 
 
@@ -91,3 +96,65 @@ def load_sb3_agent(path: str | Path) -> SB3Agent:
     model = _algo_class(meta["algo"]).load(path.with_suffix(".zip"), device="cpu")
     return SB3Agent(model, meta.get("env_kwargs", {}))
 
+
+
+def _policy_alias(algo: str, policy: Any) -> str:
+    """The name under which ``algo`` knows ``policy``'s class (``"MlpPolicy"``, ...)."""
+    aliases = getattr(_algo_class(algo), "policy_aliases", {})
+    for name, cls in aliases.items():
+        if type(policy) is cls:
+            return name
+    raise ValueError(
+        f"{type(policy).__name__} is none of {algo}'s policy aliases ({', '.join(aliases)})"
+    )
+
+
+def save_policy_agent(
+    agent: SB3Agent,
+    algo: str,
+    path: str | Path,
+    normalizer_file: str | Path | None = None,
+    **metadata: Any,
+) -> tuple[Path, Path]:
+    """Save only what acting needs: the policy (SB3's ``policy.save``) to ``<path>.zip``, a
+    copy of the observation normaliser's statistics file ``normalizer_file`` (SB3's
+    ``vecnormalize.pkl``, if the agent normalises) to ``<path>_vecnormalize.pkl``, and the
+    description to ``<path>.json``.  A fraction of a full checkpoint: MDGPS's holds its
+    local controllers and dynamics priors as well, hundreds of MB at SUPERball sizes."""
+    path = Path(path).with_suffix("")
+    normalises = getattr(agent, "obs_normalizer", None) is not None
+    if normalises != (normalizer_file is not None):
+        raise ValueError("normalizer_file must be given exactly when the agent normalises "
+                         f"its observations (it does{'' if normalises else ' not'})")
+    policy = getattr(agent.model, "policy", agent.model)
+    alias = _policy_alias(algo, policy)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    policy.save(str(path.with_suffix(".zip")))
+    if normalizer_file is not None:
+        shutil.copyfile(normalizer_file, path.with_name(path.name + "_vecnormalize.pkl"))
+    meta = {"kind": "policy", "algo": algo, "policy": alias,
+            "env_kwargs": _json_ready(agent.env_kwargs), "obs_normalizer": normalises,
+            **metadata}
+    path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    return path.with_suffix(".zip"), path.with_suffix(".json")
+
+
+def load_policy_agent(path: str | Path) -> SB3Agent:
+    """Load an agent saved by :func:`save_policy_agent` (``path`` with or without suffix)."""
+    from sb3_mdgps.zoo.agent import ZooAgent, load_vecnormalize
+
+    path = Path(path).with_suffix("")
+    meta_path = path.with_suffix(".json")
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"no policy description {meta_path} beside the policy")
+    meta = json.loads(meta_path.read_text())
+    aliases = getattr(_algo_class(meta["algo"]), "policy_aliases", {})
+    if meta.get("policy") not in aliases:
+        raise ValueError(f"{meta_path}: policy {meta.get('policy')!r} is none of "
+                         f"{meta['algo']}'s policy aliases ({', '.join(aliases)})")
+    policy = aliases[meta["policy"]].load(str(path.with_suffix(".zip")), device="cpu")
+    policy.set_training_mode(False)
+    normalizer = None
+    if meta.get("obs_normalizer"):
+        normalizer = load_vecnormalize(path.with_name(path.name + "_vecnormalize.pkl"))
+    return ZooAgent(policy, meta.get("env_kwargs", {}), normalizer)

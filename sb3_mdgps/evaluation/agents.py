@@ -5,6 +5,7 @@ A models directory holds one ``<name>.json`` per saved agent::
     {"kind": "sb3", "algo": "ppo", "env_kwargs": {...}}      # with <name>.zip beside it
     {"kind": "open_loop"}                                     # with <name>.npz beside it
     {"kind": "zoo", "run": "logs/ppo/SuperBall-v0_1"}         # a run of sb3_mdgps.zoo
+    {"kind": "policy", "algo": "mdgps", "policy": "MlpPolicy", ...}  # zoo export: the policy
 
 (``algo`` may be ``"mdgps"`` for this package's saved global policies; a zoo entry may add
 ``"env_id"`` and ``"checkpoint"`` (env steps, or ``"best"``: the run's best_model.zip), and a
@@ -22,13 +23,13 @@ from typing import Any
 from sb3_mdgps.baselines.base import Agent, DoNothingAgent
 from sb3_mdgps.baselines.hand_engineered import PunctuatedRollingAgent
 from sb3_mdgps.baselines.open_loop import OpenLoopMeanAgent
-from sb3_mdgps.baselines.sb3 import load_sb3_agent
+from sb3_mdgps.baselines.sb3 import load_policy_agent, load_sb3_agent
 
 #: Scenarios that vary only the sensor noise; open-loop agents have no input to perturb, so the
 #: paper reports N/A for them (Table I).
 NOISE_SCENARIOS = ("noise_0", "noise_20")
 
-KINDS = ("hand_engineered", "do_nothing", "open_loop", "sb3", "zoo")
+KINDS = ("hand_engineered", "do_nothing", "open_loop", "sb3", "zoo", "policy")
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class AgentSpec:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"unknown agent kind {self.kind!r}; valid kinds: {', '.join(KINDS)}")
-        if self.kind in ("open_loop", "sb3", "zoo") and self.path is None:
+        if self.kind in ("open_loop", "sb3", "zoo", "policy") and self.path is None:
             raise ValueError(f"agent {self.name!r} of kind {self.kind!r} needs a path")
 
     def build(self) -> Agent:
@@ -62,6 +63,8 @@ class AgentSpec:
             from sb3_mdgps.zoo.runs import RunPaths
 
             return load_run_agent(RunPaths(Path(self.path), self.env_id), self.checkpoint)
+        if self.kind == "policy":
+            return load_policy_agent(self.path)
         return load_sb3_agent(self.path)
 
 

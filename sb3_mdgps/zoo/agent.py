@@ -64,6 +64,17 @@ def load_run_agent(paths: RunPaths, checkpoint: int | str | None = None) -> ZooA
     args = yaml.safe_load(paths.args.read_text())
     config = parse_config(args["algo"], args["env"], yaml.safe_load(paths.config.read_text()),
                           str(paths.config))
+    model_path, norm_path = model_files(paths, checkpoint)
+    model = get_algo(config.algo).cls.load(model_path, device="cpu")
+    normalizer = None
+    if config.normalize is not None and config.normalize.get("norm_obs", True):
+        normalizer = load_vecnormalize(norm_path)
+    return ZooAgent(model, agent_env_kwargs(config), normalizer)
+
+
+def model_files(paths: RunPaths, checkpoint: int | str | None = None) -> tuple[Path, Path]:
+    """The model file of a run (final, ``checkpoint`` env steps, or ``"best"``) and the
+    VecNormalize statistics file beside it (which exists only if the run normalised)."""
     if checkpoint is None:
         model_path, norm_path = paths.model, paths.vecnormalize
     elif checkpoint == "best":
@@ -79,8 +90,4 @@ def load_run_agent(paths: RunPaths, checkpoint: int | str | None = None) -> ZooA
     if not model_path.is_file():
         saved = paths.checkpoints()
         raise FileNotFoundError(f"no model {model_path}; checkpoints at steps: {saved or 'none'}")
-    model = get_algo(config.algo).cls.load(model_path, device="cpu")
-    normalizer = None
-    if config.normalize is not None and config.normalize.get("norm_obs", True):
-        normalizer = load_vecnormalize(norm_path)
-    return ZooAgent(model, agent_env_kwargs(config), normalizer)
+    return model_path, norm_path

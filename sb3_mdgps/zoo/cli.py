@@ -93,11 +93,24 @@ def _plot_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seconds", type=float, default=None, help="seconds per evaluation trial")
 
 
+def _export_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="write a run's policy for the Table I runner")
+    p.add_argument("--algo", required=True)
+    p.add_argument("--env", default="SuperBall-v0")
+    p.add_argument("-f", "--log-folder", default="logs")
+    p.add_argument("--exp-id", type=int, default=0, help="run id (0: latest)")
+    p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEPS")
+    p.add_argument("--load-best", action="store_true", help="export best_model.zip")
+    p.add_argument("--out", type=Path, required=True,
+                   help="path without suffix, e.g. results/table1/models/mdgps_full_6")
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_mdgps.zoo", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
-    for add in (_train_parser, _evaluate_parser, _benchmark_parser, _plot_parser):
+    for add in (_train_parser, _evaluate_parser, _export_parser, _benchmark_parser,
+                _plot_parser):
         add(sub)
     return p
 
@@ -146,12 +159,25 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checkpoint(args: argparse.Namespace) -> int | str | None:
+    if args.load_best and args.load_checkpoint is not None:
+        raise ConfigError("--load-best and --load-checkpoint exclude each other")
+    return "best" if args.load_best else args.load_checkpoint
+
+
+def _export(args: argparse.Namespace) -> int:
+    from sb3_mdgps.zoo.export import export_run_policy
+
+    meta = export_run_policy(args.log_folder, args.algo, args.env, args.out, args.exp_id,
+                             _checkpoint(args))
+    print(f"wrote {meta} and the policy beside it")
+    return 0
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from sb3_mdgps.zoo.evaluate import evaluate_run
 
-    if args.load_best and args.load_checkpoint is not None:
-        raise SystemExit("error: --load-best and --load-checkpoint exclude each other")
-    checkpoint = "best" if args.load_best else args.load_checkpoint
+    checkpoint = _checkpoint(args)
     result = evaluate_run(
         args.log_folder, args.algo, args.env, args.exp_id, checkpoint, args.scenario,
         args.n_trials, args.seconds, args.seed, args.out,
@@ -201,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
             return _train(args)
         if args.command == "evaluate":
             return _evaluate(args)
+        if args.command == "export":
+            return _export(args)
         if args.command == "benchmark":
             return _benchmark(args, argv)
         return _plot(args)

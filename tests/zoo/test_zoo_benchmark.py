@@ -75,6 +75,27 @@ def test_best_model_is_the_best_evaluation(tmp_path, conf_dir, capsys):
         load_run_agent(paths, "bets")
 
 
+def test_exported_policy_is_the_runs_best_model(tmp_path, conf_dir):
+    from sb3_mdgps.evaluation.agents import discover_specs
+
+    opts = TrainOptions(algo="ppo", conf=str(conf_dir / "ppo.yml"), n_timesteps=24,
+                        log_folder=str(tmp_path), eval_freq=8, eval_trials=2, eval_seconds=0.3,
+                        eval_seed=5, verbose=0)
+    paths = train(opts)
+    models = tmp_path / "models"
+    assert main(["export", "--algo", "ppo", "-f", str(tmp_path), "--load-best",
+                 "--out", str(models / "ppo_best")]) == 0
+    assert (models / "ppo_best_vecnormalize.pkl").is_file()
+    (spec,) = discover_specs(models)
+    assert spec.kind == "policy"
+    scen = eval_scenario("SuperBall-v0", None)
+    exported = evaluate(spec.build(), scen, n_trials=2, seconds=0.3, seed=5)
+    best = evaluate(load_run_agent(paths, "best"), scen, n_trials=2, seconds=0.3, seed=5)
+    np.testing.assert_array_equal(exported.distances, best.distances)
+    assert main(["export", "--algo", "ppo", "-f", str(tmp_path), "--load-best",
+                 "--load-checkpoint", "8", "--out", str(models / "x")]) == 2
+
+
 def test_evaluate_subcommand_writes_the_trials(tmp_path, conf_dir, capsys):
     train(TrainOptions(algo="sac", conf=str(conf_dir / "sac.yml"), n_timesteps=16,
                        log_folder=str(tmp_path), save_freq=8, verbose=0))
