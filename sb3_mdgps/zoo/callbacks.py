@@ -46,19 +46,24 @@ class BoundaryCheckpointCallback(BaseCallback):
         self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
 
     def save(self) -> Path:
+        # The model file is written last and renamed into place: a run killed while saving
+        # keeps its previous checkpoint as the newest complete one (resume looks for models).
         steps = self.num_timesteps
         model_path = self.paths.checkpoint(steps)
-        self.model.save(model_path)
         replay_buffer = getattr(self.model, "replay_buffer", None)
-        if self.save_replay_buffer and replay_buffer is not None:
+        keep_buffer = self.save_replay_buffer and replay_buffer is not None
+        if keep_buffer:
             self.model.save_replay_buffer(self.paths.checkpoint(steps, "replay_buffer_", "pkl"))
-            # a buffer holds the whole history (hundreds of MB): keep only the newest
-            for old in self.paths.checkpoints():
-                if old != steps:
-                    self.paths.checkpoint(old, "replay_buffer_", "pkl").unlink(missing_ok=True)
         norm = self.model.get_vec_normalize_env()
         if norm is not None:
             norm.save(str(self.paths.checkpoint(steps, "vecnormalize_", "pkl")))
+        tmp = model_path.with_name(model_path.stem + ".tmp.zip")
+        self.model.save(tmp)
+        os.replace(tmp, model_path)
+        if keep_buffer:  # a buffer holds the whole history (hundreds of MB): keep the newest
+            for old in self.paths.checkpoints():
+                if old != steps:
+                    self.paths.checkpoint(old, "replay_buffer_", "pkl").unlink(missing_ok=True)
         self._last_saved = steps
         self._next = (steps // self.save_freq + 1) * self.save_freq
         if self.verbose:

@@ -116,6 +116,8 @@ def test_sac_resume_continues_from_the_last_checkpoint_with_its_replay_buffer(tm
     assert sorted(p.name for p in run.glob("rl_model_*")) == [
         "rl_model_160_steps.zip", "rl_model_80_steps.zip", "rl_model_replay_buffer_160_steps.pkl"
     ]
+    # what a kill while saving the next checkpoint leaves: its unfinished model file
+    (run / "rl_model_240_steps.tmp.zip").write_bytes(b"PK\x03\x04 cut short")
     record = Record()
     paths = resume(tmp_path, "sac", "PointMass-v0", extra_callbacks=[record])
     assert paths.root == run
