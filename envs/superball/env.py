@@ -43,6 +43,9 @@ from envs.superball.world import World
 CONTROL_DT = 0.1
 #: Number of initial conditions: the six ring faces (Sec. V).
 N_CONDITIONS = len(RING_FACES)
+#: m, how far inside a bounded terrain's edge the centre of mass must stay (about the robot's
+#: radius, so no rod end hangs over the edge); beyond it the episode is truncated.
+OFF_TERRAIN_MARGIN = 1.0
 _RESET_OPTIONS = ("face", "condition", "snapshot")
 
 
@@ -287,9 +290,14 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         info["action_projected"] = a.astype(np.float32)
         info["action_moved"] = bool(projection_distance > 0.0)
         info["projection_distance"] = float(projection_distance)
+        # A bounded terrain (hills, slopes) has an edge the real world lacks: leaving it is
+        # outside the task, so the episode is truncated, not terminated (gymnasium's
+        # convention for going out of bounds).
+        off_terrain = not self.world.on_terrain(com[0], com[1], margin=OFF_TERRAIN_MARGIN)
+        info["off_terrain"] = off_terrain
         if self.render_mode == "human":
             self.render()
-        return self._observation_out(), reward, False, False, info
+        return self._observation_out(), reward, False, off_terrain, info
 
     def render(self) -> np.ndarray | None:
         """An RGB image (``"rgb_array"``) or a GUI camera update (``"human"``)."""

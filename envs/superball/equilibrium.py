@@ -143,13 +143,10 @@ def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]) -> np.n
     x, y = float(xy[0]), float(xy[1])
     if not (np.isfinite(x) and np.isfinite(y)):
         raise ValueError(f"xy must be finite, got {xy!r}")
-    extent = world.terrain_extent
-    margin = 2.0  # m, more than the robot's radius
-    if extent is not None and not (
-        extent[0] + margin <= x <= extent[1] - margin
-        and extent[2] + margin <= y <= extent[3] - margin
-    ):
-        raise ValueError(f"xy {xy!r} is off the {world.terrain} terrain, which spans {extent} m")
+    if not world.on_terrain(x, y, margin=2.0):  # 2 m: more than the robot's radius
+        raise ValueError(
+            f"xy {xy!r} is off the {world.terrain} terrain, which spans {world.terrain_extent} m"
+        )
     face_nodes = list(g.RING_FACES[eq.face][0])
     canon = np.array(eq.nodes)
     clearance = canon[face_nodes, 2]

@@ -42,8 +42,11 @@ HILL_WAVELENGTH = 2.0  # m, about one robot diameter (our choice; the paper give
 #: m, heightfield cell size of the hills and slopes (10 cells a hill wavelength: facets within
 #: 3 mm; slopes are exact at any size, but capsule contacts need cells near the rod's size)
 TERRAIN_GRID = 0.2
-#: m, x_min, x_max, y_min, y_max of the heightfield terrains (hills, slopes): 60 m of +x
-TERRAIN_EXTENT = (-20.0, 60.0, -20.0, 20.0)
+#: m, x_min, x_max, y_min, y_max of the heightfield terrains (hills, slopes).  The paper's
+#: fastest policy averages 0.55 m/s (downhill), 33 m in 60 s; a learned policy rolled 21 m
+#: sideways down a slope and off the old +-20 m.  A robot that still leaves the terrain ends
+#: its episode as truncated (env.py).  (Building the grid costs ~1 s per world.)
+TERRAIN_EXTENT = (-30.0, 70.0, -35.0, 35.0)
 SLOPE = 0.1  # rad (paper, Table I "uphill"/"downhill": 0.1 rad slopes)
 SOLVER_ITERATIONS = 50  # PyBullet's default; contacts only (the cables are explicit forces)
 
@@ -176,6 +179,17 @@ class World:
         """(x_min, x_max, y_min, y_max) m of a bounded terrain (hills, slopes); None if
         unbounded (flat)."""
         return TERRAIN_EXTENT if self._heightfield is not None else None
+
+    def on_terrain(self, x: float, y: float, margin: float = 0.0) -> bool:
+        """Whether world point (x, y) lies over the terrain, ``margin`` m inside its edge
+        (always True on the unbounded flat plane)."""
+        extent = self.terrain_extent
+        if extent is None:
+            return True
+        return bool(
+            extent[0] + margin <= x <= extent[1] - margin
+            and extent[2] + margin <= y <= extent[3] - margin
+        )
 
     def ground_height(self, x: float, y: float) -> float:
         """Terrain height (m) at world (x, y)."""

@@ -478,3 +478,34 @@ def test_registered_episode_truncates_at_600_steps_and_returns_the_distance():
         assert total == pytest.approx(info["distance"], abs=1e-9)
     finally:
         env.close()
+
+
+def test_leaving_a_bounded_terrain_truncates_the_episode(make_env):
+    """Slopes and hills are finite heightfields: a robot whose centre of mass crosses their
+    edge (less a 1 m margin) ends its episode as truncated, never falls off into the void."""
+    import pybullet as pb
+
+    from envs.superball.env import OFF_TERRAIN_MARGIN
+    from envs.superball.world import TERRAIN_EXTENT
+
+    env = make_env("full", terrain="downhill", safe_actions=False)
+    env.reset(seed=0, options={"face": 0})
+    hold = np.zeros(12, dtype=np.float32)
+    *_, terminated, truncated, info = env.step(hold)
+    assert not terminated and not truncated and not info["off_terrain"]
+
+    # carry the resting robot sideways (the slope runs along x: same heights) past the edge
+    shift = TERRAIN_EXTENT[3] - OFF_TERRAIN_MARGIN + 0.5 - info["com"][1]
+    client = env.world.client
+    for body in env.robot._body_ids:
+        pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+        pb.resetBasePositionAndOrientation(
+            body, [pos[0], pos[1] + shift, pos[2]], orn, physicsClientId=client
+        )
+    *_, terminated, truncated, info = env.step(hold)
+    assert truncated and not terminated and info["off_terrain"]
+
+    flat = make_env("full", safe_actions=False)  # the plane has no edge
+    flat.reset(seed=0)
+    *_, truncated, info = flat.step(hold)
+    assert not truncated and not info["off_terrain"]
