@@ -58,6 +58,8 @@ DEFAULT_DYNAMICS_REGULARIZATION = 0.1
 DEFAULT_MIN_STEP_MULT = 1.0
 #: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
 NEW_MULT_BOUNDS = (0.1, 5.0)
+#: Measures of the actual improvement the step rule can use (``MDGPS(step_rule=...)``).
+STEP_RULES = ("laplace", "samples")
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
 #: [x, u, x'] tuples, from the 20 most recent trajectories (``dynamics_prior_kwargs``
 #: entries override these).
@@ -107,6 +109,11 @@ class MDGPS(BaseAlgorithm):
     :param min_step_mult: lower bound of the step multiplier (paper's SUPERball code: 0.1;
         see :data:`DEFAULT_MIN_STEP_MULT`).
     :param max_step_mult: upper bound of the step multiplier.
+    :param step_rule: how the step rule measures the improvement it compares with the
+        C-step's prediction: ``"laplace"`` (the paper's code: the global policy's Laplace cost
+        estimate under the new fitted dynamics) or ``"samples"`` (the change in the mean
+        sampled cost of the global policy, which the fitted model cannot inflate; only with
+        on-policy sampling).
     :param noise_smoothing: sigma (steps) of the Gaussian filter on the exploration noise.
     :param policy_train_steps: S-step minibatch steps per iteration.
     :param batch_size: S-step minibatch size.
@@ -137,6 +144,7 @@ class MDGPS(BaseAlgorithm):
         base_kl_step: float = 1.0,
         min_step_mult: float = DEFAULT_MIN_STEP_MULT,
         max_step_mult: float = 10.0,
+        step_rule: str = "laplace",
         noise_smoothing: float = 2.0,
         policy_train_steps: int = 5000,
         batch_size: int = 25,
@@ -192,6 +200,13 @@ class MDGPS(BaseAlgorithm):
             raise ValueError(
                 f"max_step_mult must be >= min_step_mult={min_step_mult}, got {max_step_mult!r}"
             )
+        if step_rule not in STEP_RULES:
+            raise ValueError(f"step_rule must be one of {STEP_RULES}, got {step_rule!r}")
+        if step_rule == "samples" and on_policy_from is None:
+            raise ValueError(
+                "step_rule='samples' measures the global policy's sampled cost, so it needs "
+                "on-policy sampling (on_policy_from=None given)"
+            )
         if not noise_smoothing >= 0:
             raise ValueError(f"noise_smoothing must be >= 0, got {noise_smoothing!r}")
         if on_policy_from is not None and (
@@ -210,6 +225,7 @@ class MDGPS(BaseAlgorithm):
         self.base_kl_step = float(base_kl_step)
         self.min_step_mult = float(min_step_mult)
         self.max_step_mult = float(max_step_mult)
+        self.step_rule = str(step_rule)
         self.noise_smoothing = float(noise_smoothing)
         self.policy_train_steps = int(policy_train_steps)
         self.batch_size = int(batch_size)
@@ -479,6 +495,7 @@ class MDGPS(BaseAlgorithm):
                         X, U, prior, self.dynamics_regularization
                     ),
                     "sample_cost": stacked[0].sum(axis=1),  # (N,)
+                    "on_policy": self.uses_global_policy(state["iteration"]),
                     "distance": [r.last_info.get("distance") for r in rolls],
                 }
         return data
@@ -500,7 +517,7 @@ class MDGPS(BaseAlgorithm):
             laplace = local_ops.expected_cost(pol_lin, d["dynamics"], d["cost"])
             prev = state["prev"][c][seg]
             if prev is not None:
-                self._adjust_step(c, seg, prev, laplace)
+                self._adjust_step(c, seg, prev, laplace, d)
             kl_bound = self.base_kl_step * state["step_mult"][c, seg] * T
             ctrl, eta, kl = local_ops.c_step(
                 d["dynamics"], d["cost"], pol_lin, kl_bound, state["eta"][c, seg]
@@ -512,6 +529,8 @@ class MDGPS(BaseAlgorithm):
             state["prev"][c][seg] = {
                 "laplace": laplace,
                 "predicted": local_ops.expected_cost(ctrl, d["dynamics"], d["cost"]),
+                "sample_cost": float(np.mean(d["sample_cost"])),
+                "on_policy": d["on_policy"],
             }
             tag = f"c{c}_s{seg}"
             stats[f"train/kl_{tag}"] = kl
@@ -548,14 +567,21 @@ class MDGPS(BaseAlgorithm):
         self.logger.record("train/sampled_global_policy", int(self.uses_global_policy(k)))
         self.logger.record("train/active_segments", L)
 
-    def _adjust_step(self, c: int, seg: int, prev: dict[str, float], cur_laplace: float) -> None:
+    def _adjust_step(
+        self, c: int, seg: int, prev: dict[str, Any], cur_laplace: float, cur: dict[str, Any]
+    ) -> None:
         """Classic step rule: compare the improvement the last C-step predicted with the one
-        measured under the new dynamics (Laplace estimates of the expected cost)."""
+        measured, under the new dynamics (Laplace estimates, ``step_rule="laplace"``) or in
+        the sampled costs of the global policy (``"samples"``, once both iterations sampled
+        it; before that the Laplace measure stands in)."""
         state = self._state
+        actual = prev["laplace"] - cur_laplace
+        if self.step_rule == "samples" and prev.get("on_policy") and cur["on_policy"]:
+            actual = prev["sample_cost"] - float(np.mean(cur["sample_cost"]))
         state["step_mult"][c, seg] = next_step_mult(
             float(state["step_mult"][c, seg]),
             predicted=prev["laplace"] - prev["predicted"],
-            actual=prev["laplace"] - cur_laplace,
+            actual=actual,
             bounds=(self.min_step_mult, self.max_step_mult),
         )
 

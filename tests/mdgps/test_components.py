@@ -110,3 +110,36 @@ def test_samples_record_the_action_the_env_applied() -> None:
     A, B = env.unwrapped.linear_model()
     np.testing.assert_allclose(rollout.X[1:], rollout.X[:-1] @ A.T + rollout.U @ B.T,
                                atol=1e-10)
+
+
+def test_samples_step_rule_measures_the_sampled_cost_change() -> None:
+    """With step_rule="samples" the multiplier moves by the predicted improvement against the
+    change in the global policy's mean sampled cost, once two iterations sampled it; with
+    the default rule it moves by the Laplace estimates instead, so the two runs differ."""
+    import copy
+
+    from sb3_mdgps import MDGPS
+    from sb3_mdgps.mdgps.mdgps import next_step_mult
+
+    kwargs = dict(
+        n_samples=3, segment_steps=6, n_segments=1, policy_train_steps=20, batch_size=8,
+        on_policy_from=1, min_step_mult=0.01, seed=3,
+    )
+    mults = {}
+    for rule in ("laplace", "samples"):
+        model = MDGPS("PointMass-v0", step_rule=rule, **kwargs)
+        model.learn(total_timesteps=2 * model.steps_per_iteration(0))  # iterations 0 and 1
+        prev = copy.deepcopy(model._state["prev"])
+        before = model.step_mult.copy()
+        model.learn(total_timesteps=model.steps_per_iteration(2), reset_num_timesteps=False)
+        assert model.iteration == 3
+        if rule == "samples":
+            for c in range(model._state["n_conditions"]):
+                p, cur = prev[c][0], model._state["prev"][c][0]
+                expected = next_step_mult(
+                    before[c, 0], p["laplace"] - p["predicted"],
+                    p["sample_cost"] - cur["sample_cost"], (0.01, 10.0),
+                )
+                assert model.step_mult[c, 0] == pytest.approx(expected, rel=1e-12)
+        mults[rule] = model.step_mult[:, 0].copy()
+    assert not np.allclose(mults["laplace"], mults["samples"])

@@ -90,6 +90,8 @@ def test_more_than_one_env_is_refused() -> None:
         ({"on_policy_from": -2}, "on_policy_from"),
         ({"batch_size": 0}, "batch_size"),
         ({"dynamics_regularization": -0.1}, "dynamics_regularization"),
+        ({"step_rule": "mc"}, "step_rule"),
+        ({"step_rule": "samples", "on_policy_from": None}, "step_rule"),
     ],
 )
 def test_bad_hyperparameters_are_named(kwargs: dict, name: str) -> None:
