@@ -18,7 +18,7 @@ the bound both as the ratio of the medians and as the median of the per-run rati
 default the process is pinned to one CPU core and BLAS to one thread.  Writes
 benchmarks/results/bench_env.json.
 
-    python benchmarks/bench_env.py [--runs 9] [--steps 200] [--physics-dt 0.01]
+    python benchmarks/bench_env.py [--runs 9] [--steps 200] [--physics-dt 0.005]
 """
 
 from __future__ import annotations
