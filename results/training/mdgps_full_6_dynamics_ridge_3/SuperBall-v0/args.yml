@@ -10,7 +10,7 @@ eval_seed: 0
 eval_trials: 5
 hyperparams:
   dynamics_regularization: 3.0
-log_folder: logs2
+log_folder: logs
 n_timesteps: 202500
 save_freq: 45000
 seed: 0
