@@ -74,6 +74,20 @@ def _json_ready(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     return dict(kwargs)
 
 
+def _write_description(path: Path, meta: dict[str, Any]) -> tuple[Path, Path]:
+    """Write ``<path>.json`` beside the saved ``<path>.zip``; return both paths."""
+    path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    return path.with_suffix(".zip"), path.with_suffix(".json")
+
+
+def _read_description(path: Path, what: str) -> dict[str, Any]:
+    """Read the ``<path>.json`` saved beside ``what`` (``"model"``, ``"policy"``)."""
+    meta_path = path.with_suffix(".json")
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"no {what} description {meta_path} beside the {what}")
+    return json.loads(meta_path.read_text())
+
+
 def save_sb3_agent(
     agent: SB3Agent, algo: str, path: str | Path, **metadata: Any
 ) -> tuple[Path, Path]:
@@ -82,20 +96,15 @@ def save_sb3_agent(
     path.parent.mkdir(parents=True, exist_ok=True)
     agent.model.save(path.with_suffix(".zip"))
     meta = {"kind": "sb3", "algo": algo, "env_kwargs": _json_ready(agent.env_kwargs), **metadata}
-    path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
-    return path.with_suffix(".zip"), path.with_suffix(".json")
+    return _write_description(path, meta)
 
 
 def load_sb3_agent(path: str | Path) -> SB3Agent:
     """Load an agent saved by :func:`save_sb3_agent` (``path`` with or without suffix)."""
     path = Path(path).with_suffix("")
-    meta_path = path.with_suffix(".json")
-    if not meta_path.is_file():
-        raise FileNotFoundError(f"no model description {meta_path} beside the model")
-    meta = json.loads(meta_path.read_text())
+    meta = _read_description(path, "model")
     model = _algo_class(meta["algo"]).load(path.with_suffix(".zip"), device="cpu")
     return SB3Agent(model, meta.get("env_kwargs", {}))
-
 
 
 def _policy_alias(algo: str, policy: Any) -> str:
@@ -135,8 +144,7 @@ def save_policy_agent(
     meta = {"kind": "policy", "algo": algo, "policy": alias,
             "env_kwargs": _json_ready(agent.env_kwargs), "obs_normalizer": normalises,
             **metadata}
-    path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
-    return path.with_suffix(".zip"), path.with_suffix(".json")
+    return _write_description(path, meta)
 
 
 def load_policy_agent(path: str | Path) -> SB3Agent:
@@ -144,13 +152,10 @@ def load_policy_agent(path: str | Path) -> SB3Agent:
     from sb3_mdgps.zoo.agent import ZooAgent, load_vecnormalize
 
     path = Path(path).with_suffix("")
-    meta_path = path.with_suffix(".json")
-    if not meta_path.is_file():
-        raise FileNotFoundError(f"no policy description {meta_path} beside the policy")
-    meta = json.loads(meta_path.read_text())
+    meta = _read_description(path, "policy")
     aliases = getattr(_algo_class(meta["algo"]), "policy_aliases", {})
     if meta.get("policy") not in aliases:
-        raise ValueError(f"{meta_path}: policy {meta.get('policy')!r} is none of "
+        raise ValueError(f"{path.with_suffix('.json')}: policy {meta.get('policy')!r} is none of "
                          f"{meta['algo']}'s policy aliases ({', '.join(aliases)})")
     policy = aliases[meta["policy"]].load(str(path.with_suffix(".zip")), device="cpu")
     policy.set_training_mode(False)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,14 @@ from sb3_mdgps.zoo.runs import RunPaths
 
 #: Arrays of ``evaluations.npz``: SB3's EvalCallback names plus the harness's extras.
 EVAL_KEYS = ("timesteps", "results", "ep_lengths", "walltime", "max_tension")
+
+
+def _write_then_rename(path: Path, write: Callable[[Path], Any]) -> None:
+    """Write ``path`` through a temporary file beside it (same suffix, which SB3's ``save``
+    keeps) renamed into place: a crash while writing leaves the previous file whole."""
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    write(tmp)
+    os.replace(tmp, path)
 
 
 class BoundaryCheckpointCallback(BaseCallback):
@@ -57,9 +66,7 @@ class BoundaryCheckpointCallback(BaseCallback):
         norm = self.model.get_vec_normalize_env()
         if norm is not None:
             norm.save(str(self.paths.checkpoint(steps, "vecnormalize_", "pkl")))
-        tmp = model_path.with_name(model_path.stem + ".tmp.zip")
-        self.model.save(tmp)
-        os.replace(tmp, model_path)
+        _write_then_rename(model_path, self.model.save)
         if keep_buffer:  # a buffer holds the whole history (hundreds of MB): keep the newest
             for old in self.paths.checkpoints():
                 if old != steps:
@@ -100,9 +107,7 @@ def truncate_evaluations(evals: dict[str, np.ndarray], max_steps: int) -> dict[s
 
 def save_evaluations(path: Path, evals: dict[str, np.ndarray]) -> None:
     """Write ``evaluations.npz`` whole or not at all (the file is replaced atomically)."""
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **evals)
-    os.replace(tmp, path)
+    _write_then_rename(path, lambda tmp: np.savez(tmp, **evals))
 
 
 class HarnessEvalCallback(BaseCallback):
@@ -189,24 +194,19 @@ class HarnessEvalCallback(BaseCallback):
                 self._save_best(norm)
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
         self._eval_time += time.perf_counter() - t0
-        self.logger.record("eval/distance_mean", float(np.mean(result.distances)))
-        self.logger.record("eval/distance_std", float(np.std(result.distances)))
+        std = float(np.std(result.distances))
+        self.logger.record("eval/distance_mean", mean)
+        self.logger.record("eval/distance_std", std)
         if self.verbose:
-            print(
-                f"eval at {self.num_timesteps} steps: distance "
-                f"{np.mean(result.distances):.3f} +- {np.std(result.distances):.3f} m"
-            )
+            print(f"eval at {self.num_timesteps} steps: distance {mean:.3f} +- {std:.3f} m")
 
     def _save_best(self, norm: Any) -> None:
-        # written beside and renamed over, so a crash never leaves half a best model
-        tmp = self.best_model.with_name(self.best_model.stem + ".tmp.zip")
-        self.model.save(tmp)
+        # the statistics first and the model last, each renamed into place, so a crash never
+        # leaves half a best model
         if norm is not None:
             norm_path = self.best_model.with_name(self.best_model.stem + "_vecnormalize.pkl")
-            norm_tmp = norm_path.with_name(norm_path.name + ".tmp")
-            norm.save(str(norm_tmp))
-            os.replace(norm_tmp, norm_path)
-        os.replace(tmp, self.best_model)
+            _write_then_rename(norm_path, lambda tmp: norm.save(str(tmp)))
+        _write_then_rename(self.best_model, self.model.save)
 
     def _on_rollout_start(self) -> None:
         if self.num_timesteps >= self._next:

@@ -46,16 +46,21 @@ def _train_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--exp-id", type=int, default=0, help="run id for --resume (0: latest)")
 
 
-def _evaluate_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("evaluate", help="evaluate a run's model on the harness")
+def _add_run_selection(p: argparse.ArgumentParser, verb: str) -> None:
+    """The options that pick a run and its model (``evaluate``, ``export``)."""
     p.add_argument("--algo", required=True)
     p.add_argument("--env", default="SuperBall-v0")
     p.add_argument("-f", "--log-folder", default="logs")
     p.add_argument("--exp-id", type=int, default=0, help="run id (0: latest)")
     p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEPS",
-                   help="evaluate the checkpoint at STEPS instead of the final model")
+                   help=f"{verb} the checkpoint at STEPS instead of the final model")
     p.add_argument("--load-best", action="store_true",
-                   help="evaluate best_model.zip (the best evaluation during training)")
+                   help=f"{verb} best_model.zip (the best evaluation during training)")
+
+
+def _evaluate_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a run's model on the harness")
+    _add_run_selection(p, "evaluate")
     p.add_argument("--scenario", default=None, help="Table I preset (default normal)")
     p.add_argument("--n-trials", type=int, default=5)
     p.add_argument("--seconds", type=float, default=60.0)
@@ -95,12 +100,7 @@ def _plot_parser(sub: argparse._SubParsersAction) -> None:
 
 def _export_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="write a run's policy for the Table I runner")
-    p.add_argument("--algo", required=True)
-    p.add_argument("--env", default="SuperBall-v0")
-    p.add_argument("-f", "--log-folder", default="logs")
-    p.add_argument("--exp-id", type=int, default=0, help="run id (0: latest)")
-    p.add_argument("--load-checkpoint", type=int, default=None, metavar="STEPS")
-    p.add_argument("--load-best", action="store_true", help="export best_model.zip")
+    _add_run_selection(p, "export")
     p.add_argument("--out", type=Path, required=True,
                    help="path without suffix, e.g. results/table1/models/mdgps_full_6")
 
