@@ -104,6 +104,7 @@ class CableNetwork:
         self.stiffness = np.repeat([params.actuated_stiffness, params.passive_stiffness],
                                    [g.N_ACTUATED, g.N_PASSIVE])
         self.damping = np.full(g.N_CABLES, params.cable_damping)
+        self.spin_damping = params.rod_spin_damping
         self._qz_h = _QZ * h
 
         # Implicit damping (see step_tensions): cable-rod incidences with sign sigma = -1 at a
@@ -186,11 +187,12 @@ class CableNetwork:
     def wrenches(
         self, rods: np.ndarray, rest: np.ndarray, dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Tensions (24,) of one physics step and, per rod, the cables' net force (rows 0-5),
-        torque about the centre (rows 6-11) and the centre (rows 12-17): (18, 3).
+        """Tensions (24,) of one physics step and, per rod, the net force (rows 0-5), torque
+        about the centre (rows 6-11) and the centre (rows 12-17): (18, 3).
 
         One force at the centre plus the torque ``h a x sum_ends s F`` is exactly the 48 end
-        forces' action on the rigid rods.
+        forces' action on the rigid rods; the torque also carries the spin damping
+        ``-c (w . a) a`` (``params.rod_spin_damping``).
         """
         stacked = self.stacked(rods)
         ha = stacked[g.N_RODS :, :3]
@@ -199,6 +201,8 @@ class CableNetwork:
         tension = self.step_tensions(ha, n, length, rate, rest, dt)
         gen = self._neg_GT @ (tension[:, None] * n)  # (12, 3): [F_r; sum_ends s F]
         torque = (ha[:, :, None] * gen[g.N_RODS :, None, :]).reshape(g.N_RODS, 9) @ _EPS
+        spin_h2 = (rods[:, ANG] * ha).sum(axis=1)  # (w . a) h^2
+        torque -= (self.spin_damping / self.half_length**2) * spin_h2[:, None] * ha
         return tension, np.concatenate((gen[: g.N_RODS], torque, rods[:, POS]))
 
     def kinetic_energy(self, rods: np.ndarray) -> float:

@@ -68,12 +68,12 @@ def _coupled_pairs() -> np.ndarray:
 
 
 _PAIRS = _coupled_pairs()
-#: Offsets in the ``consts`` buffer: nine scalars, then stiffness (24,), b_sig_s (24 x 6),
+#: Offsets in the ``consts`` buffer: ten scalars, then stiffness (24,), b_sig_s (24 x 6),
 #: the cables' end rods and sides (24 x 4) and the coupled pairs with their W1 entry (P x 5),
 #: row-major.  (W1 travels with the pairs: the kernel then reads 1.4 kB where the dense 24 x 24
 #: matrix was 4.6 kB, which stepSimulation has evicted from the cache by the next step.)
-_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST, _MIN_ANGLE, _MAX_ANGLE = range(9)
-_K0 = 9
+_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST, _MIN_ANGLE, _MAX_ANGLE, _SPIN = range(10)
+_K0 = 10
 _B0 = _K0 + _NC
 _E0 = _B0 + _NC * _NR
 _P0 = _E0 + 4 * _NC
@@ -89,7 +89,8 @@ class KernelConstants:
 
     Scalars: half rod length h (m), 1 / damping (m/(N s)), damped (0/1), cable speed (m/s),
     tension cap (N), spool length per rad (m/rad), spool rest length at 0 rad (m), the
-    command range's smallest and largest motor angle (rad).  Then the
+    command range's smallest and largest motor angle (rad), the rods' spin damping over h^2
+    (N s/m).  Then the
     cable stiffnesses (N/m), the scaled signs b_sig_s of
     :meth:`~envs.superball.cables.CableNetwork.step_tensions`, and per cable the rods of its
     first and second node and those nodes' sides s (-1 end 0, +1 end 1); last the cable
@@ -109,7 +110,8 @@ class KernelConstants:
         scalars = [net.half_length, 1.0 / params.cable_damping if damped else 0.0,
                    float(damped), params.cable_speed, params.tension_cap,
                    params.spool_length_per_rad, params.spool_rest_length,
-                   params.motor_min_angle, params.motor_max_angle]
+                   params.motor_min_angle, params.motor_max_angle,
+                   params.rod_spin_damping / net.half_length**2]
         i, j = _PAIRS[:, 0].astype(np.int64), _PAIRS[:, 1].astype(np.int64)
         pairs = np.column_stack([_PAIRS, net._w1[i, j]])
         parts = (scalars, net.stiffness, net._b_sig_s, ends, pairs)
@@ -277,7 +279,7 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
                  out: np.ndarray) -> int:
     """One physics step's robot work: :func:`motor_update`, then the tensions of
     :meth:`~envs.superball.cables.CableNetwork.step_tensions` (spring explicit, damping
-    linearly implicit) and the per-rod wrenches of
+    linearly implicit) and the per-rod wrenches (cables and spin damping) of
     :meth:`~envs.superball.cables.CableNetwork.wrenches` into ``out``.  Records the tensions
     and their running maximum in ``motors``.  Returns 0, or the Cholesky ``info`` if the
     damping system is not positive definite."""
@@ -352,13 +354,16 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
             gen[_NR + ra, k] += sa * f
             gen[_NR + rb, k] -= sb * f
     motors[MAX_TENSION] = t_max
+    spin_c = consts[_SPIN]
     for r in range(_NR):
         m0, m1, m2 = gen[_NR + r, 0], gen[_NR + r, 1], gen[_NR + r, 2]
         ft, tq, ct = 3 * r, 3 * (_NR + r), 3 * (2 * _NR + r)
         for k in range(3):
             out[ft + k] = gen[r, k]
             out[ct + k] = rows[13 * r + k]
-        out[tq] = ha[r, 1] * m2 - ha[r, 2] * m1
-        out[tq + 1] = ha[r, 2] * m0 - ha[r, 0] * m2
-        out[tq + 2] = ha[r, 0] * m1 - ha[r, 1] * m0
+        o = 13 * r + 10  # the spin damping -c (w . a) a, as (c / h^2) (w . h a) h a
+        spin = spin_c * (rows[o] * ha[r, 0] + rows[o + 1] * ha[r, 1] + rows[o + 2] * ha[r, 2])
+        out[tq] = ha[r, 1] * m2 - ha[r, 2] * m1 - spin * ha[r, 0]
+        out[tq + 1] = ha[r, 2] * m0 - ha[r, 0] * m2 - spin * ha[r, 1]
+        out[tq + 2] = ha[r, 0] * m1 - ha[r, 1] * m0 - spin * ha[r, 2]
     return 0

@@ -29,6 +29,14 @@ class SuperBallParams:
     ground_friction: float = 0.5  # NTRT, "effectively 0.5"
     rolling_friction: float = 0.0  # NTRT, approximately zero
     restitution: float = 0.0  # NTRT
+    #: N*m*s, damping of each rod's spin about its own axis (ours; neither source has one).
+    #: The cables pull on the axis, so nothing else resists that spin, and with it free
+    #: PyBullet pumps energy into it: rods rolling on their end caps spun up to 110 rad/s
+    #: and an end cap then sank 5-30 cm into the ground and the robot was thrown off at
+    #: 5-30 m/s (a learned policy tumbling down the uphill slope: most trials).  A spin decay
+    #: time inertia / damping of about 1 s (any of 0.05-5 s did) stops it; NTRT's 1 ms step
+    #: did without.
+    rod_spin_damping: float = 1.6e-3
 
     # --- cables -----------------------------------------------------------------
     passive_stiffness: float = 998.25  # N/m, NTRT (HW 998)

@@ -136,10 +136,35 @@ def test_wrenches_equal_the_48_end_forces():
             r = node_rod[node]
             force[r] += f
             torque[r] += np.cross(nodes[node] - centres[r], f)
+    # plus the spin damping about each rod's own axis a
+    axes = (nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]) / NORMAL.rod_length
+    spin = (rows[:, 10:13] * axes).sum(axis=1)
+    torque -= NORMAL.rod_spin_damping * spin[:, None] * axes
     np.testing.assert_allclose(wrench[:6], force, atol=1e-9)
     np.testing.assert_allclose(wrench[6:12], torque, atol=1e-9)
     np.testing.assert_array_equal(wrench[12:], centres)
     assert (tension[[2, 9, 17]] == 0).all() and (np.delete(tension, [2, 9, 17]) > 0).all()
+    robot.world.close()
+
+
+def test_spin_damping_only_resists_spin_about_the_rod_axis():
+    """With every cable slack the wrench is the spin damping alone: a torque along each rod's
+    axis, -c (w . a) a, that takes energy out of the spin and leaves tumbling alone."""
+    robot, rows, _ = _moving_robot_rows()
+    net = CableNetwork(NORMAL)
+    slack = robot.cable_lengths() + 1.0
+    rng = np.random.default_rng(0)
+    rows[:, 10:13] = rng.normal(scale=20.0, size=(6, 3))  # rad/s, spin and tumbling
+    tension, wrench = net.wrenches(rows, slack, DEFAULT_PHYSICS_DT)
+    assert (tension == 0).all()
+    np.testing.assert_array_equal(wrench[:6], 0.0)
+    nodes = robot.node_positions()
+    axes = (nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]) / NORMAL.rod_length
+    torque = wrench[6:12]
+    spin = (rows[:, 10:13] * axes).sum(axis=1)
+    np.testing.assert_allclose(np.cross(torque, axes), 0.0, atol=1e-12)  # along the axis
+    np.testing.assert_allclose((torque * axes).sum(axis=1), -NORMAL.rod_spin_damping * spin)
+    assert ((torque * rows[:, 10:13]).sum(axis=1) <= 0.0).all()  # power: never feeds it
     robot.world.close()
 
 
@@ -855,3 +880,28 @@ def test_a_fast_learned_gait_keeps_the_robot_whole():
     assert info["max_tension"] < 600.0
     assert lowest > NORMAL.rod_radius - 0.015  # end caps sink at most 1.5 cm
     assert info["distance"] > 2.0  # and it still rolls
+
+
+def test_a_policy_tumbling_down_the_slope_keeps_the_robot_whole():
+    """Replays, open loop from face 2 uphill, the commands of a learned SAC policy that
+    tumbles the robot backwards down the slope, its rods spinning up on their end caps.
+    With the rods' spin free this sequence sank an end cap 51 cm into the ground and threw
+    the robot off at 7.7 m/s (1.9 kN); with the spin damping every end cap stays on the
+    ground, the tensions near the motors' cap and the speed a tumble's."""
+    actions = np.load(Path(__file__).parent / "data" / "uphill_tumble_actions.npy")
+    env = gym.make("SuperBall-v0", observation_mode="state", scenario="uphill")
+    env.reset(seed=0, options={"face": 2})
+    robot, world = env.unwrapped.robot, env.unwrapped.world
+    lowest, fastest, com = np.inf, 0.0, None
+    for action in actions:
+        _, _, _, _, info = env.step(action)
+        clearance = [n[2] - world.ground_height(n[0], n[1]) for n in robot.node_positions()]
+        lowest = min(lowest, min(clearance))
+        if com is not None:
+            fastest = max(fastest, float(np.linalg.norm(info["com"] - com)) / 0.1)
+        com = info["com"]
+    env.close()
+    assert info["max_tension"] < 600.0
+    assert lowest > NORMAL.rod_radius - 0.015  # end caps sink at most 1.5 cm
+    assert fastest < 2.0  # m/s
+    assert info["distance"] < -2.0  # and it still tumbles down the slope
