@@ -25,6 +25,13 @@ SuperBall-v0:
   # 0.1 floor stalls six faces (benchmarks/results/mdgps_step_floor.json: -0.10 m vs 5.91 m)
   min_step_mult: 1.0
   max_step_mult: 10.0
+  # Two departures from the paper's code that stop the collapse after ~15 iterations
+  # (sb3_mdgps/mdgps/mdgps.py, POLICY_VAR_RULES and DEFAULT_POLICY_PRIOR_STRENGTH): the
+  # policy's variance is set without the linearisation's residual, which the paper's rule
+  # handed on every iteration (1.0 -> 2.4 by 148,500 steps), and the linearisation's prior
+  # is weak, so it follows the network's own actions (miss 0.08 instead of 0.26).
+  policy_var_rule: residual
+  policy_prior_strength: 0.05
   noise_smoothing: 2.0
   policy_train_steps: 5000
   batch_size: 25

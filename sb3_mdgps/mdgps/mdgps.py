@@ -60,6 +60,19 @@ DEFAULT_MIN_STEP_MULT = 1.0
 NEW_MULT_BOUNDS = (0.1, 5.0)
 #: Measures of the actual improvement the step rule can use (``MDGPS(step_rule=...)``).
 STEP_RULES = ("laplace", "samples")
+#: How the S-step sets the global policy's action variance (``MDGPS(policy_var_rule=...)``,
+#: :func:`sb3_mdgps.mdgps.supervised.policy_action_var`).  SuperBall-v0 with the paper's
+#: schedule (results/training/README.md): under "precision" the variance grew every
+#: iteration (1.0 -> 1.8 by 112,500 steps, 2.4 by 148,500; actions in [-1, 1]) and the policy
+#: collapsed after its best (10.5 m in 60 s, then 0.4 m); under "residual" it stays below 1.
+POLICY_VAR_RULES = ("precision", "residual")
+#: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2)).  At 1,
+#: on SuperBall-v0's 15 samples of a 96-D state, the prior's 110 pseudo-counts of one
+#: time-invariant fit dominated each step's fit: the linearised policy missed the network's
+#: own actions at the samples by 0.26 on average (0.84 for one condition; actions in
+#: [-1, 1]), and every S-step pulled the network towards that blur.  At 0.05 the miss is
+#: 0.08 (0.42), and the run no longer collapses (the iteration-15 checkpoint's samples).
+DEFAULT_POLICY_PRIOR_STRENGTH = 0.05
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
 #: [x, u, x'] tuples, from the 20 most recent trajectories (``dynamics_prior_kwargs``
 #: entries override these).
@@ -118,13 +131,20 @@ class MDGPS(BaseAlgorithm):
     :param policy_train_steps: S-step minibatch steps per iteration.
     :param batch_size: S-step minibatch size.
     :param learning_rate: S-step learning rate (Adam).
-    :param policy_prior_strength: prior strength of the policy linearisation.
+    :param policy_prior_strength: prior strength of the policy linearisation
+        (:data:`DEFAULT_POLICY_PRIOR_STRENGTH`).
     :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior
         (:class:`sb3_mdgps.local.GMMPrior`), over :data:`DEFAULT_DYNAMICS_PRIOR`.
     :param dynamics_regularization: ridge of each step's dynamics fit relative to each
         [x; u] variance (:data:`DEFAULT_DYNAMICS_REGULARIZATION`); 0 keeps only the fit's
         absolute 1e-6.
     :param clip_actions: clip sampled actions to the action space.
+    :param policy_var_rule: the global policy's action variance after each S-step:
+        ``"residual"`` (default: 1 / diag of the controllers' mean precision less what the
+        policy's linearisation adds to the network's variance, so the variance does not
+        ratchet up; :func:`sb3_mdgps.mdgps.supervised.policy_action_var`) or
+        ``"precision"`` (the paper's code: 1 / diag of the mean precision; see
+        :data:`POLICY_VAR_RULES`).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -149,10 +169,11 @@ class MDGPS(BaseAlgorithm):
         policy_train_steps: int = 5000,
         batch_size: int = 25,
         learning_rate: float | Schedule = 1e-3,
-        policy_prior_strength: float = 1.0,
+        policy_prior_strength: float = DEFAULT_POLICY_PRIOR_STRENGTH,
         dynamics_prior_kwargs: dict[str, Any] | None = None,
         dynamics_regularization: float = DEFAULT_DYNAMICS_REGULARIZATION,
         clip_actions: bool = True,
+        policy_var_rule: str = "residual",
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -207,6 +228,10 @@ class MDGPS(BaseAlgorithm):
                 "step_rule='samples' measures the global policy's sampled cost, so it needs "
                 "on-policy sampling (on_policy_from=None given)"
             )
+        if policy_var_rule not in POLICY_VAR_RULES:
+            raise ValueError(
+                f"policy_var_rule must be one of {POLICY_VAR_RULES}, got {policy_var_rule!r}"
+            )
         if not noise_smoothing >= 0:
             raise ValueError(f"noise_smoothing must be >= 0, got {noise_smoothing!r}")
         if on_policy_from is not None and (
@@ -233,6 +258,7 @@ class MDGPS(BaseAlgorithm):
         self.dynamics_prior_kwargs = {**DEFAULT_DYNAMICS_PRIOR, **(dynamics_prior_kwargs or {})}
         self.dynamics_regularization = float(dynamics_regularization)
         self.clip_actions = bool(clip_actions)
+        self.policy_var_rule = str(policy_var_rule)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
         if _init_setup_model:
@@ -513,6 +539,8 @@ class MDGPS(BaseAlgorithm):
             pol_lin = linearize_policy(
                 d["X"][:, :T], pol_u.reshape(N, T, dU), var, self.policy_prior_strength
             )
+            # What the linearisation adds to the network's own variance (the residual rule).
+            d["residual_var"] = np.mean(np.diagonal(pol_lin.cov, axis1=1, axis2=2), axis=0) - var
             # Laplace estimate of the global policy's cost under this iteration's model.
             laplace = local_ops.expected_cost(pol_lin, d["dynamics"], d["cost"])
             prev = state["prev"][c][seg]
@@ -603,6 +631,9 @@ class MDGPS(BaseAlgorithm):
             )
             obs.append(d["O"].reshape(N * T, *d["O"].shape[2:]))
         obs_a, mu_a, prec_a = np.concatenate(obs), np.concatenate(mu), np.concatenate(prec)
+        residual = None
+        if self.policy_var_rule == "residual" and all("residual_var" in d for d in data.values()):
+            residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
         return train_global_policy(
             self.policy,
             obs_a,
@@ -612,4 +643,5 @@ class MDGPS(BaseAlgorithm):
             self.policy_train_steps,
             self.batch_size,
             self._state["rng"],
+            residual_var=residual,
         )

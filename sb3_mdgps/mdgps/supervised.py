@@ -13,6 +13,10 @@ import torch as th
 
 from sb3_mdgps.mdgps.policies import MDGPSPolicy
 
+#: Least share of the controllers' action variance the global policy keeps under
+#: :func:`policy_action_var`'s residual rule, so its samples still explore.
+MIN_VAR_FRACTION = 0.1
+
 
 def normalise_weights(weights: np.ndarray) -> np.ndarray:
     """Scale sample weights to sum to their count and cap them at twice the median of the
@@ -42,6 +46,7 @@ def train_global_policy(
     n_steps: int,
     batch_size: int,
     rng: np.random.Generator,
+    residual_var: np.ndarray | None = None,
 ) -> float:
     """Run ``n_steps`` minibatch steps of the policy's optimiser; return the full-data loss.
 
@@ -50,6 +55,8 @@ def train_global_policy(
     :param precision: their precisions (M, dU, dU).
     :param weights: per-sample weights (M,), see :func:`normalise_weights`.
     :param rng: draws the minibatch indices (numpy, so a saved run resumes identically).
+    :param residual_var: (dU,) action variance the policy's linearisation adds on top of the
+        network's own (see :func:`policy_action_var`); None: the paper's rule.
     """
     M = len(obs)
     if not (len(target) == len(precision) == len(weights) == M) or M == 0:
@@ -76,7 +83,23 @@ def train_global_policy(
     policy.set_training_mode(False)
     with th.no_grad():
         full = precision_loss(policy.mean_actions(o), mu, lam, w)
-    # State-independent action variance: the inverse of the mean precision's diagonal.
-    mean_prec = np.mean(np.diagonal(precision, axis1=1, axis2=2), axis=0)
-    policy.action_var.copy_(th.as_tensor(1.0 / mean_prec))
+    policy.action_var.copy_(th.as_tensor(policy_action_var(precision, residual_var)))
     return float(full)
+
+
+def policy_action_var(precision: np.ndarray, residual_var: np.ndarray | None = None) -> np.ndarray:
+    """The global policy's state-independent action variance after an S-step.
+
+    The paper's code sets it to 1 / diag(mean precision) of the new controllers.  But the
+    controllers were fitted against the linearised policy, whose covariance is the network's
+    variance *plus* the residual of the linear fit of its actions on the state (what the
+    observation cannot tell apart), so each iteration hands that residual on again: on
+    SuperBall-v0 the variance grew every iteration, 1.0 -> 2.4 in 19 (the action range is
+    [-1, 1]).  Given ``residual_var``, the network keeps only what the controllers' variance
+    exceeds the residual by, at least a tenth of it: policy and controllers then agree on
+    the action variance given the state, and it no longer ratchets up.
+    """
+    var = 1.0 / np.mean(np.diagonal(precision, axis1=1, axis2=2), axis=0)
+    if residual_var is None:
+        return var
+    return np.maximum(var - np.asarray(residual_var, dtype=np.float64), MIN_VAR_FRACTION * var)

@@ -9,7 +9,13 @@ import torch as th
 
 from sb3_mdgps.mdgps.linearize import linearize_policy
 from sb3_mdgps.mdgps.policies import MDGPSPolicy
-from sb3_mdgps.mdgps.supervised import normalise_weights, precision_loss, train_global_policy
+from sb3_mdgps.mdgps.supervised import (
+    MIN_VAR_FRACTION,
+    normalise_weights,
+    policy_action_var,
+    precision_loss,
+    train_global_policy,
+)
 
 
 def test_linearisation_recovers_a_linear_policy() -> None:
@@ -143,3 +149,50 @@ def test_samples_step_rule_measures_the_sampled_cost_change() -> None:
                 assert model.step_mult[c, 0] == pytest.approx(expected, rel=1e-12)
         mults[rule] = model.step_mult[:, 0].copy()
     assert not np.allclose(mults["laplace"], mults["samples"])
+
+
+def test_residual_variance_rule_does_not_hand_the_residual_on() -> None:
+    """Controllers that copy the linearised policy, covariance residual + network variance:
+    the paper's rule gives the network that whole sum (so it grows by the residual every
+    iteration), the residual rule gives back the network's own variance; and it never goes
+    below a tenth of the controllers' variance."""
+    residual = np.array([0.3, 0.05, 0.6])
+    var = np.array([1.0, 0.5, 0.2])
+    T = 7
+    precision = np.broadcast_to(np.diag(1.0 / (residual + var)), (T, 3, 3))
+    np.testing.assert_allclose(policy_action_var(precision), residual + var)
+    np.testing.assert_allclose(policy_action_var(precision, residual), var)
+    tight = np.broadcast_to(np.diag(1.0 / (0.5 * residual)), (T, 3, 3))  # below the residual
+    floor = MIN_VAR_FRACTION * 0.5 * residual
+    np.testing.assert_allclose(policy_action_var(tight, residual), floor)
+
+
+def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None:
+    """One MDGPS iteration with policy_var_rule="residual": the network's new variance is the
+    controllers' 1 / diag(mean precision) less the mean residual its linearisations added."""
+    from sb3_mdgps import MDGPS
+
+    kwargs = dict(n_samples=3, segment_steps=6, n_segments=1, policy_train_steps=20, batch_size=8,
+                  seed=3)
+    model = MDGPS("PointMass-v0", policy_var_rule="residual", **kwargs)
+    seen = {}
+    original = model._s_step
+
+    def s_step(data, controllers):
+        seen["data"], seen["controllers"] = data, controllers
+        return original(data, controllers)
+
+    model._s_step = s_step
+    model.learn(total_timesteps=model.steps_per_iteration(0))
+    data, ctrls = seen["data"], seen["controllers"]
+    assert all("residual_var" in d for d in data.values())
+    N, T = model.n_samples, model.segment_steps
+    prec = np.concatenate([
+        np.broadcast_to(ctrls[c][seg].precision, (N, T, 2, 2)).reshape(N * T, 2, 2)
+        for c, seg in sorted(data)
+    ])
+    residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
+    assert (residual > 0).all()
+    np.testing.assert_allclose(
+        model.policy.action_var.numpy(), policy_action_var(prec, residual), rtol=1e-6
+    )

@@ -92,6 +92,7 @@ def test_more_than_one_env_is_refused() -> None:
         ({"dynamics_regularization": -0.1}, "dynamics_regularization"),
         ({"step_rule": "mc"}, "step_rule"),
         ({"step_rule": "samples", "on_policy_from": None}, "step_rule"),
+        ({"policy_var_rule": "fixed"}, "policy_var_rule"),
     ],
 )
 def test_bad_hyperparameters_are_named(kwargs: dict, name: str) -> None:
