@@ -31,11 +31,11 @@ class SuperBallParams:
     restitution: float = 0.0  # NTRT
     #: N*m*s, damping of each rod's spin about its own axis (ours; neither source has one).
     #: The cables pull on the axis, so nothing else resists that spin, and with it free
-    #: PyBullet pumps energy into it: rods rolling on their end caps spun up to 110 rad/s
-    #: and an end cap then sank 5-30 cm into the ground and the robot was thrown off at
-    #: 5-30 m/s (a learned policy tumbling down the uphill slope: most trials).  A spin decay
-    #: time inertia / damping of about 1 s (any of 0.05-5 s did) stops it; NTRT's 1 ms step
-    #: did without.
+    #: PyBullet pumps energy into it: rods rolling on their end caps spun up to 110 rad/s,
+    #: end caps sank into the ground (up to 51 cm) and the robot was thrown off at 5.7-17 m/s
+    #: (a learned policy tumbling down the uphill slope: 7 of 20 trials; none of the same 20
+    #: with this damping).  A spin decay time inertia / damping of about 1 s (0.05-5 s all
+    #: did) stops it; NTRT's 1 ms step did without.
     rod_spin_damping: float = 1.6e-3
 
     # --- cables -----------------------------------------------------------------
