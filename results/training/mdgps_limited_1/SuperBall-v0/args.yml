@@ -10,7 +10,7 @@ eval_seed: 0
 eval_trials: 5
 hyperparams: {}
 log_folder: logs
-n_timesteps: 36000
+n_timesteps: 123750
 save_freq: 4500
 seed: 0
 variant: limited_one_face

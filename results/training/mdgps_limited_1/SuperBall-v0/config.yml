@@ -12,11 +12,13 @@ max_step_mult: 10.0
 min_step_mult: 1.0
 n_samples: 15
 n_segments: 6
-n_timesteps: 36000
+n_timesteps: 123750
 noise_smoothing: 2.0
 on_policy_from: 1
 policy: MlpPolicy
 policy_kwargs: dict(net_arch=[64, 64, 64], activation_fn=nn.ReLU)
+policy_prior_strength: 0.05
 policy_train_steps: 5000
+policy_var_rule: residual
 segment_delay: 3
 segment_steps: 50

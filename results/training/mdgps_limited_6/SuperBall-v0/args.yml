@@ -10,7 +10,7 @@ eval_seed: 0
 eval_trials: 5
 hyperparams: {}
 log_folder: logs
-n_timesteps: 67500
+n_timesteps: 292500
 save_freq: 9000
 seed: 0
 variant: limited
