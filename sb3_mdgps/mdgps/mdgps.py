@@ -69,9 +69,11 @@ POLICY_VAR_RULES = ("precision", "residual")
 #: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2)).  At 1,
 #: on SuperBall-v0's 15 samples of a 96-D state, the prior's 110 pseudo-counts of one
 #: time-invariant fit dominated each step's fit: the linearised policy missed the network's
-#: own actions at the samples by 0.26 on average (0.84 for one condition; actions in
-#: [-1, 1]), and every S-step pulled the network towards that blur.  At 0.05 the miss is
-#: 0.08 (0.42), and the run no longer collapses (the iteration-15 checkpoint's samples).
+#: own actions at the samples by 0.26 on average (0.84 for the worst condition-segment;
+#: actions in [-1, 1]), and every S-step pulled the network towards that blur; at 0.05 the
+#: miss is 0.08 (0.42) (the iteration-15 checkpoint's samples,
+#: benchmarks/mdgps_linearisation.py).  With the "residual" variance rule beside it the run
+#: no longer collapses; either alone still does (results/training/README.md).
 DEFAULT_POLICY_PRIOR_STRENGTH = 0.05
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
 #: [x, u, x'] tuples, from the 20 most recent trajectories (``dynamics_prior_kwargs``

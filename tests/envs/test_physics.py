@@ -12,6 +12,7 @@ import pytest
 from envs.superball import geometry as g
 from envs.superball import kernel
 from envs.superball.cables import CableNetwork, cable_tension, motor_step, rod_inertia
+from envs.superball.env import CONTROL_DT
 from envs.superball.equilibrium import settled_configuration
 from envs.superball.params import HEAVY, NORMAL
 from envs.superball.robot import SuperBallRobot, rod_collision_shape
@@ -122,6 +123,12 @@ def _moving_robot_rows() -> tuple[SuperBallRobot, np.ndarray, np.ndarray]:
     return robot, np.concatenate([centres, lin, quats, ang], axis=1), rest
 
 
+def _rod_axes_and_spin(nodes: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each rod's unit axis (6, 3), from its end nodes, and its spin w . a about it (6,)."""
+    axes = (nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]) / NORMAL.rod_length
+    return axes, (rows[:, 10:13] * axes).sum(axis=1)
+
+
 def test_wrenches_equal_the_48_end_forces():
     robot, rows, rest = _moving_robot_rows()
     net = CableNetwork(NORMAL)
@@ -137,8 +144,7 @@ def test_wrenches_equal_the_48_end_forces():
             force[r] += f
             torque[r] += np.cross(nodes[node] - centres[r], f)
     # plus the spin damping about each rod's own axis a
-    axes = (nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]) / NORMAL.rod_length
-    spin = (rows[:, 10:13] * axes).sum(axis=1)
+    axes, spin = _rod_axes_and_spin(nodes, rows)
     torque -= NORMAL.rod_spin_damping * spin[:, None] * axes
     np.testing.assert_allclose(wrench[:6], force, atol=1e-9)
     np.testing.assert_allclose(wrench[6:12], torque, atol=1e-9)
@@ -158,10 +164,8 @@ def test_spin_damping_only_resists_spin_about_the_rod_axis():
     tension, wrench = net.wrenches(rows, slack, DEFAULT_PHYSICS_DT)
     assert (tension == 0).all()
     np.testing.assert_array_equal(wrench[:6], 0.0)
-    nodes = robot.node_positions()
-    axes = (nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]) / NORMAL.rod_length
+    axes, spin = _rod_axes_and_spin(robot.node_positions(), rows)
     torque = wrench[6:12]
-    spin = (rows[:, 10:13] * axes).sum(axis=1)
     np.testing.assert_allclose(np.cross(torque, axes), 0.0, atol=1e-12)  # along the axis
     np.testing.assert_allclose((torque * axes).sum(axis=1), -NORMAL.rod_spin_damping * spin)
     assert ((torque * rows[:, 10:13]).sum(axis=1) <= 0.0).all()  # power: never feeds it
@@ -862,21 +866,33 @@ def test_a_rod_rolling_on_its_side_never_gains_energy(terrain):
     world.close()
 
 
+def _replay(env: gym.Env, actions_file: str) -> tuple[dict, float, float]:
+    """Step the reset ``env`` through the recorded commands in ``data/actions_file`` and close
+    it; return the last info, the lowest rod end's height above the terrain (m) and the
+    fastest centre-of-mass speed between control steps (m/s)."""
+    actions = np.load(Path(__file__).parent / "data" / actions_file)
+    robot, world = env.unwrapped.robot, env.unwrapped.world
+    lowest, fastest, com = np.inf, 0.0, None
+    for action in actions:
+        _, _, _, _, info = env.step(action)
+        clearance = [n[2] - world.ground_height(n[0], n[1]) for n in robot.node_positions()]
+        lowest = min(lowest, min(clearance))
+        if com is not None:
+            fastest = max(fastest, float(np.linalg.norm(info["com"] - com)) / CONTROL_DT)
+        com = info["com"]
+    env.close()
+    return info, lowest, fastest
+
+
 def test_a_fast_learned_gait_keeps_the_robot_whole():
     """Replays, open loop from face 3, the commands of a learned MDGPS gait that rolls fast
     with its rods spinning on their end caps.  At a 10 ms step this sequence drove an end cap
     17 cm into the ground after 39 s and tore the robot apart (5.5 kN); the default step must
     keep every end cap on the ground and the tensions near the motors' cap."""
-    actions = np.load(Path(__file__).parent / "data" / "rolling_spin_actions.npy")
     env = gym.make("SuperBall-v0", observation_mode="state", scenario="noise_0",
                    safe_actions=False)
     env.reset(options={"face": 3})
-    robot = env.unwrapped.robot
-    lowest = np.inf
-    for action in actions:
-        _, _, _, _, info = env.step(action)
-        lowest = min(lowest, float(robot.node_positions()[:, 2].min()))
-    env.close()
+    info, lowest, _ = _replay(env, "rolling_spin_actions.npy")
     assert info["max_tension"] < 600.0
     assert lowest > NORMAL.rod_radius - 0.015  # end caps sink at most 1.5 cm
     assert info["distance"] > 2.0  # and it still rolls
@@ -888,19 +904,9 @@ def test_a_policy_tumbling_down_the_slope_keeps_the_robot_whole():
     With the rods' spin free this sequence sank an end cap 51 cm into the ground and threw
     the robot off at 7.7 m/s (1.9 kN); with the spin damping every end cap stays on the
     ground, the tensions near the motors' cap and the speed a tumble's."""
-    actions = np.load(Path(__file__).parent / "data" / "uphill_tumble_actions.npy")
     env = gym.make("SuperBall-v0", observation_mode="state", scenario="uphill")
     env.reset(seed=0, options={"face": 2})
-    robot, world = env.unwrapped.robot, env.unwrapped.world
-    lowest, fastest, com = np.inf, 0.0, None
-    for action in actions:
-        _, _, _, _, info = env.step(action)
-        clearance = [n[2] - world.ground_height(n[0], n[1]) for n in robot.node_positions()]
-        lowest = min(lowest, min(clearance))
-        if com is not None:
-            fastest = max(fastest, float(np.linalg.norm(info["com"] - com)) / 0.1)
-        com = info["com"]
-    env.close()
+    info, lowest, fastest = _replay(env, "uphill_tumble_actions.npy")
     assert info["max_tension"] < 600.0
     assert lowest > NORMAL.rod_radius - 0.015  # end caps sink at most 1.5 cm
     assert fastest < 2.0  # m/s

@@ -186,9 +186,9 @@ def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None
     model.learn(total_timesteps=model.steps_per_iteration(0))
     data, ctrls = seen["data"], seen["controllers"]
     assert all("residual_var" in d for d in data.values())
-    N, T = model.n_samples, model.segment_steps
+    N, T, dU = model.n_samples, model.segment_steps, model.action_space.shape[0]
     prec = np.concatenate([
-        np.broadcast_to(ctrls[c][seg].precision, (N, T, 2, 2)).reshape(N * T, 2, 2)
+        np.broadcast_to(ctrls[c][seg].precision, (N, T, dU, dU)).reshape(N * T, dU, dU)
         for c, seg in sorted(data)
     ])
     residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
