@@ -36,7 +36,12 @@ from envs.superball.sensors import (
     observation_bounds,
     periodic_sensor_mask,
 )
-from envs.superball.state import NODE_VEL
+from envs.superball.state import (
+    NODE_VEL,
+    STATE_DIM,
+    at_rest,
+    finite_difference_velocities,
+)
 from envs.superball.world import World
 
 #: s, control period (10 Hz, Sec. V.A).
@@ -47,6 +52,8 @@ N_CONDITIONS = len(RING_FACES)
 #: radius, so no rod end hangs over the edge); beyond it the episode is truncated.
 OFF_TERRAIN_MARGIN = 1.0
 _RESET_OPTIONS = ("face", "condition", "snapshot")
+#: What ``info["state"]``'s velocities are (``SuperBallEnv(state_velocities=...)``).
+STATE_VELOCITIES = ("finite_difference", "instantaneous")
 
 
 class ActionProjector(Protocol):
@@ -67,6 +74,7 @@ class _EnvSnapshot:
     start_com: np.ndarray
     com: np.ndarray
     node_vel: np.ndarray
+    state: np.ndarray
     observation: np.ndarray
     held_targets: np.ndarray
 
@@ -103,6 +111,10 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             paper's six initial states; ``(0,)`` for its one-state policy): condition ``i``
             is face ``initial_faces[i]``, and a plain ``reset()`` draws among them.
         velocity_weight, action_weight: weights of :meth:`cost` (MDGPS's cost).
+        state_velocities: the velocities in ``info["state"]``: ``"instantaneous"`` (default:
+            the simulator's at the control instant) or ``"finite_difference"`` (the paper's
+            code: the mean velocities over the control period); see
+            :mod:`envs.superball.state`.  The sensors read the instantaneous ones either way.
         physics_dt: physics step (s); ``None`` takes the world's default.
         safe_actions: keep the cable tensions safe (Sec. IV.A; on by default, as in the
             paper's training and tests): an action whose static tensions exceed
@@ -140,6 +152,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         initial_faces: Sequence[int] | None = None,
         velocity_weight: float = DEFAULT_VELOCITY_WEIGHT,
         action_weight: float = DEFAULT_ACTION_WEIGHT,
+        state_velocities: str = "instantaneous",
         physics_dt: float | None = None,
         safe_actions: bool = True,
         action_projector: ActionProjector | None = None,
@@ -149,6 +162,11 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> None:
         super().__init__()
         self.observation_mode = check_observation_mode(observation_mode)
+        if state_velocities not in STATE_VELOCITIES:
+            raise ValueError(
+                f"state_velocities must be one of {STATE_VELOCITIES}, got {state_velocities!r}"
+            )
+        self.state_velocities = state_velocities
         self.scenario: Scenario = make_scenario(
             scenario,
             terrain=terrain,
@@ -211,6 +229,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._start_com = np.zeros(3)
         self._com = np.zeros(3)
         self._node_vel = np.zeros((N_NODES, 3))
+        self._state = np.zeros(STATE_DIM)  # info["state"]
         self._observation: np.ndarray | None = None
         self._held_targets = np.zeros(N_ACTUATED)
 
@@ -248,6 +267,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._com = self.robot.com()
         self._start_com = self._com.copy()
         self._node_vel = state[NODE_VEL].reshape(N_NODES, 3)
+        self._state = at_rest(state) if self.state_velocities == "finite_difference" else state
         self._held_targets = np.clip(
             self.robot.motor_targets, self.params.motor_min_angle, self.params.motor_max_angle
         )
@@ -257,7 +277,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         if self.render_mode == "human":
             self.render()
-        return self._observation_out(), self._info(state)
+        return self._observation_out(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Command the motors, simulate 0.1 s, and read the sensors."""
@@ -283,10 +303,16 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         com = self.robot.com()
         reward = float(com[0] - self._com[0])
+        if self.state_velocities == "finite_difference":
+            self._state = finite_difference_velocities(
+                state, com, self._state, self._com, CONTROL_DT
+            )
+        else:
+            self._state = state
         clean = self._clean_observation(state, self._node_vel)
         self._com, self._node_vel = com, state[NODE_VEL].reshape(N_NODES, 3)
         self._observation = self._sensors.fast(clean, self._observation, self.np_random)
-        info = self._info(state)
+        info = self._info()
         info["action_projected"] = a.astype(np.float32)
         info["action_moved"] = bool(projection_distance > 0.0)
         info["projection_distance"] = float(projection_distance)
@@ -329,6 +355,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             start_com=self._start_com.copy(),
             com=self._com.copy(),
             node_vel=self._node_vel.copy(),
+            state=self._state.copy(),
             observation=self._observation.copy(),
             held_targets=self._held_targets.copy(),
         )
@@ -359,6 +386,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._start_com = snap.start_com.copy()
         self._com = snap.com.copy()
         self._node_vel = snap.node_vel.copy()
+        self._state = snap.state.copy()
         self._observation = snap.observation.copy()
         self._held_targets = snap.held_targets.copy()
 
@@ -401,7 +429,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         """The noise-free observation of ``state``; ``previous_node_vel`` (12, 3) are the node
         velocities one control period earlier (the accelerometers' mean acceleration)."""
         if self.observation_mode == "state":
-            return state
+            return self._state
         if self.observation_mode == "full":
             out = np.empty(FULL_DIM)
             sk.full_observation(state, out)
@@ -416,11 +444,9 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         assert self._observation is not None
         return self._observation.astype(np.float32)
 
-    def _info(self, state: np.ndarray | None = None) -> dict[str, Any]:
-        if state is None:
-            state = self.robot.state()
+    def _info(self) -> dict[str, Any]:
         return {
-            "state": state,
+            "state": self._state.copy(),
             "distance": float(self._com[0] - self._start_com[0]),
             "com": self._com.copy(),
             "max_tension": float(self.robot.max_tension_since_reset),

@@ -34,13 +34,14 @@ def make_env():
 
 def _rollout(env, actions, **reset_kwargs):
     obs, info = env.reset(**reset_kwargs)
-    out = {"obs": [obs], "reward": [], "state": [info["state"]]}
+    out = {"obs": [obs], "reward": [], "state": [info["state"]], "com": [info["com"]]}
     for a in actions:
         obs, reward, terminated, truncated, info = env.step(a)
         assert not terminated and not truncated
         out["obs"].append(obs)
         out["reward"].append(reward)
         out["state"].append(info["state"])
+        out["com"].append(info["com"])
     return {k: np.array(v) for k, v in out.items()}, info
 
 
@@ -218,6 +219,34 @@ def test_reward_is_displacement_along_heading(make_env):
     assert info["max_tension"] > 0.0
 
 
+def test_finite_difference_state_velocities_are_the_mean_over_each_control_period(make_env):
+    """With state_velocities="finite_difference" info["state"]'s velocities are (world
+    position now - one period ago) / 0.1 s: zero on a robot placed at rest, their
+    centre-of-mass sum over a rollout is exactly the distance rolled, the positions and the
+    observations are those of the instantaneous variant, and a snapshot restores them."""
+    fd, inst = make_env("full", state_velocities="finite_difference"), make_env("full")
+    actions = _actions(30, seed=3)
+    a, _ = _rollout(fd, actions, seed=3, options={"face": 1})
+    b, info = _rollout(inst, actions, seed=3, options={"face": 1})
+    np.testing.assert_array_equal(a["obs"], b["obs"])  # the sensors read the simulator
+    np.testing.assert_array_equal(a["state"][:, NODE_POS], b["state"][:, NODE_POS])
+    np.testing.assert_array_equal(a["state"][:, MOTOR_POS], b["state"][:, MOTOR_POS])
+    np.testing.assert_array_equal(a["state"][0, NODE_VEL], 0.0)
+    world = a["state"][:, NODE_POS].reshape(-1, 12, 3) + a["com"][:, None, :]
+    np.testing.assert_allclose(
+        a["state"][1:, NODE_VEL].reshape(-1, 12, 3), np.diff(world, axis=0) / CONTROL_DT,
+        atol=1e-9,
+    )
+    com_vel = a["state"][1:, NODE_VEL].reshape(-1, 12, 3).mean(axis=1)
+    assert com_vel[:, 0].sum() * CONTROL_DT == pytest.approx(info["distance"], abs=1e-9)
+    # the instantaneous velocities are other numbers: snapshots of the ringing cables
+    assert np.abs(a["state"][1:, NODE_VEL] - b["state"][1:, NODE_VEL]).max() > 1e-2
+    snap = fd.snapshot()
+    _, restored = fd.reset(options={"snapshot": snap})
+    np.testing.assert_array_equal(restored["state"], a["state"][-1])
+    fd.discard_snapshot(snap)
+
+
 # --- sensors in the simulator --------------------------------------------------------------
 
 
@@ -338,6 +367,8 @@ def test_bad_arguments_raise(make_env):
         SuperBallEnv("full", terrain="ice")
     with pytest.raises(ValueError, match="render_mode 'video'"):
         SuperBallEnv("full", render_mode="video")
+    with pytest.raises(ValueError, match="state_velocities.*'fd'"):
+        SuperBallEnv("full", state_velocities="fd")
     env = make_env("full")
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(12))
