@@ -118,6 +118,7 @@ def kl_constrained_lqr(
     eta_max: float = 1e16,
     kl_tol: float = 0.1,
     max_passes: int = 50,
+    discount: float = 1.0,
 ) -> tuple[LinearGaussianPolicy, float, float]:
     """Minimise the expected cost under ``dynamics`` subject to a bound on the KL divergence
     from ``reference`` summed over the horizon; :func:`solve_kl_constrained` describes the
@@ -136,6 +137,7 @@ def kl_constrained_lqr(
         eta_max=eta_max,
         kl_tol=kl_tol,
         max_passes=max_passes,
+        discount=discount,
     )
     return sol.policy, sol.eta, sol.kl
 
@@ -152,6 +154,7 @@ def solve_kl_constrained(
     eta_max: float = 1e16,
     kl_tol: float = 0.1,
     max_passes: int = 50,
+    discount: float = 1.0,
 ) -> KLConstrainedSolution:
     """Minimise the expected cost under ``dynamics`` subject to a bound on the KL divergence
     from ``reference`` summed over the horizon, KL measured under the new policy's own
@@ -172,6 +175,11 @@ def solve_kl_constrained(
         eta_min, eta_max: search range of η.
         kl_tol: converged when |KL − ε| ≤ kl_tol·ε.
         max_passes: maximum number of backward passes (one per η tried).
+        discount: γ of the backward pass (:func:`~sb3_mdgps.local.lqr.backward_pass`).  With
+            a linear cost the update leaves the reference's gains alone and only shifts its
+            offsets k_t by the model's cost-to-go gradient; through a fitted closed loop
+            that grows (spectral radius > 1) that gradient, and so the whole KL budget, piles
+            up on the first steps.  γ < 1 spreads it back over the horizon.
 
     Returns:
         The solution. If even ``eta_min`` leaves the bound slack (KL < ε), that solution is
@@ -205,7 +213,9 @@ def solve_kl_constrained(
         evals += 1
         eta = math.exp(s)
         try:
-            K, k, cov = backward_pass(dynamics.Fm, dynamics.fv, Cm / eta, cv / eta, term)
+            K, k, cov = backward_pass(
+                dynamics.Fm, dynamics.fv, Cm / eta, cv / eta, term, discount=discount
+            )
             policy = LinearGaussianPolicy(K, k, cov)
         except (NotPositiveDefiniteError, ValueError):
             return None, math.inf

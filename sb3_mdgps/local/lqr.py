@@ -89,9 +89,11 @@ def backward_pass(
     Cm: np.ndarray,
     cv: np.ndarray,
     kl_term: KLTerm | None = None,
+    discount: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Dynamic programming for the maximum-entropy LQR problem min E[Σ c_t] − Σ H(p(u_t|x_t)),
     with c_t the quadratic (Cm, cv) plus, if given, the penalty ``kl_term`` −log π(u|x).
+    ``discount`` γ ≤ 1 weighs the value of the next step: Q = C_t + γ Fm_tᵀ V_{t+1} Fm_t.
 
     With Q_t(y) = ½ yᵀ Q y + qᵀ y the state-action value, Q = C_t + Fm_tᵀ V_{t+1} Fm_t and
     q = c_t + Fm_tᵀ (V_{t+1} fv_t + v_{t+1}), the optimal policy is
@@ -107,6 +109,7 @@ def backward_pass(
     Args:
         Fm (T, dX, dX+dU), fv (T, dX): dynamics; Cm (T, dX+dU, dX+dU), cv (T, dX+dU): cost.
         kl_term: optional penalty of a reference policy.
+        discount: γ in (0, 1]; 1 is the undiscounted problem.
 
     Returns:
         K (T, dU, dX), k (T, dU), cov (T, dU, dU).
@@ -114,6 +117,8 @@ def backward_pass(
     Raises:
         NotPositiveDefiniteError: when Quu is not positive definite at some step.
     """
+    if not 0.0 < discount <= 1.0:
+        raise ValueError(f"discount must be in (0, 1], got {discount!r}")
     T, dX, dXU = Fm.shape
     dU = dXU - dX
     K = np.empty((T, dU, dX))
@@ -126,9 +131,9 @@ def backward_pass(
     M[:dX] = np.eye(dX)
     for t in range(T - 1, -1, -1):
         F = Fm[t]
-        FtV = F.T @ V
+        FtV = F.T @ (discount * V)
         Q_rest = symmetrize(Cm[t] + FtV @ F)
-        q_rest = cv[t] + FtV @ fv[t] + F.T @ v
+        q_rest = cv[t] + FtV @ fv[t] + discount * (F.T @ v)
         if kl_term is None:
             Q, q = Q_rest, q_rest
         else:

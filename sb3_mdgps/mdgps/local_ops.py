@@ -31,10 +31,13 @@ def c_step(
     global_lin: LinearGaussianPolicy,
     kl_bound: float,
     eta0: float,
+    discount: float = 1.0,
 ) -> tuple[LinearGaussianPolicy, float, float]:
     """KL-constrained LQR update of one local controller against the linearised global
     policy (Algorithm 2, line 13): returns (controller, eta, total KL)."""
-    return kl_constrained_lqr(dynamics, cost, global_lin, kl_bound, eta0=float(eta0))
+    return kl_constrained_lqr(
+        dynamics, cost, global_lin, kl_bound, eta0=float(eta0), discount=discount
+    )
 
 
 def make_dynamics_prior(kwargs: dict[str, Any]) -> Any:

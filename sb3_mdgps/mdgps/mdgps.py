@@ -147,6 +147,11 @@ class MDGPS(BaseAlgorithm):
         ratchet up; :func:`sb3_mdgps.mdgps.supervised.policy_action_var`) or
         ``"precision"`` (the paper's code: 1 / diag of the mean precision; see
         :data:`POLICY_VAR_RULES`).
+    :param lqr_discount: γ of the C-step's backward pass (1: the paper's code); below 1 the
+        KL budget is not spent on a segment's first steps alone
+        (:func:`sb3_mdgps.local.solve_kl_constrained`).
+    :param min_policy_var: floor of the global policy's action variance after each S-step,
+        so on-policy samples keep exploring (0: none, the paper's code).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -176,6 +181,8 @@ class MDGPS(BaseAlgorithm):
         dynamics_regularization: float = DEFAULT_DYNAMICS_REGULARIZATION,
         clip_actions: bool = True,
         policy_var_rule: str = "residual",
+        min_policy_var: float = 0.0,
+        lqr_discount: float = 1.0,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -234,6 +241,14 @@ class MDGPS(BaseAlgorithm):
             raise ValueError(
                 f"policy_var_rule must be one of {POLICY_VAR_RULES}, got {policy_var_rule!r}"
             )
+        if isinstance(lqr_discount, bool) or not (
+            isinstance(lqr_discount, (int, float)) and 0.0 < lqr_discount <= 1.0
+        ):
+            raise ValueError(f"lqr_discount must be in (0, 1], got {lqr_discount!r}")
+        if isinstance(min_policy_var, bool) or not (
+            isinstance(min_policy_var, (int, float)) and 0.0 <= min_policy_var < np.inf
+        ):
+            raise ValueError(f"min_policy_var must be a finite float >= 0, got {min_policy_var!r}")
         if not noise_smoothing >= 0:
             raise ValueError(f"noise_smoothing must be >= 0, got {noise_smoothing!r}")
         if on_policy_from is not None and (
@@ -261,6 +276,8 @@ class MDGPS(BaseAlgorithm):
         self.dynamics_regularization = float(dynamics_regularization)
         self.clip_actions = bool(clip_actions)
         self.policy_var_rule = str(policy_var_rule)
+        self.min_policy_var = float(min_policy_var)
+        self.lqr_discount = float(lqr_discount)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
         if _init_setup_model:
@@ -550,7 +567,12 @@ class MDGPS(BaseAlgorithm):
                 self._adjust_step(c, seg, prev, laplace, d)
             kl_bound = self.base_kl_step * state["step_mult"][c, seg] * T
             ctrl, eta, kl = local_ops.c_step(
-                d["dynamics"], d["cost"], pol_lin, kl_bound, state["eta"][c, seg]
+                d["dynamics"],
+                d["cost"],
+                pol_lin,
+                kl_bound,
+                state["eta"][c, seg],
+                discount=self.lqr_discount,
             )
             state["eta"][c, seg] = eta
             state["controllers"][c][seg] = ctrl
@@ -646,4 +668,5 @@ class MDGPS(BaseAlgorithm):
             self.batch_size,
             self._state["rng"],
             residual_var=residual,
+            min_var=self.min_policy_var,
         )

@@ -47,6 +47,7 @@ def train_global_policy(
     batch_size: int,
     rng: np.random.Generator,
     residual_var: np.ndarray | None = None,
+    min_var: float = 0.0,
 ) -> float:
     """Run ``n_steps`` minibatch steps of the policy's optimiser; return the full-data loss.
 
@@ -57,6 +58,7 @@ def train_global_policy(
     :param rng: draws the minibatch indices (numpy, so a saved run resumes identically).
     :param residual_var: (dU,) action variance the policy's linearisation adds on top of the
         network's own (see :func:`policy_action_var`); None: the paper's rule.
+    :param min_var: floor of the policy's action variance (see :func:`policy_action_var`).
     """
     M = len(obs)
     if not (len(target) == len(precision) == len(weights) == M) or M == 0:
@@ -83,11 +85,13 @@ def train_global_policy(
     policy.set_training_mode(False)
     with th.no_grad():
         full = precision_loss(policy.mean_actions(o), mu, lam, w)
-    policy.action_var.copy_(th.as_tensor(policy_action_var(precision, residual_var)))
+    policy.action_var.copy_(th.as_tensor(policy_action_var(precision, residual_var, min_var)))
     return float(full)
 
 
-def policy_action_var(precision: np.ndarray, residual_var: np.ndarray | None = None) -> np.ndarray:
+def policy_action_var(
+    precision: np.ndarray, residual_var: np.ndarray | None = None, min_var: float = 0.0
+) -> np.ndarray:
     """The global policy's state-independent action variance after an S-step.
 
     The paper's code sets it to 1 / diag(mean precision) of the new controllers.  But the
@@ -98,8 +102,16 @@ def policy_action_var(precision: np.ndarray, residual_var: np.ndarray | None = N
     [-1, 1]).  Given ``residual_var``, the network keeps only what the controllers' variance
     exceeds the residual by, at least a tenth of it: policy and controllers then agree on
     the action variance given the state, and it no longer ratchets up.
+
+    It ratchets down instead: the KL-constrained LQR makes each controller a little more
+    certain than the linearised policy it is held to, so the residual rule shrinks the
+    variance every iteration (SuperBall-v0: 0.7 at 148,500 steps, 1e-5 at 292,500), the
+    samples stop exploring and the dynamics fit loses its handle on the actions.
+    ``min_var`` > 0 is an absolute floor under either rule.
     """
+    if not min_var >= 0.0:
+        raise ValueError(f"min_var must be >= 0, got {min_var!r}")
     var = 1.0 / np.mean(np.diagonal(precision, axis1=1, axis2=2), axis=0)
-    if residual_var is None:
-        return var
-    return np.maximum(var - np.asarray(residual_var, dtype=np.float64), MIN_VAR_FRACTION * var)
+    if residual_var is not None:
+        var = np.maximum(var - np.asarray(residual_var, dtype=np.float64), MIN_VAR_FRACTION * var)
+    return np.maximum(var, min_var)

@@ -213,3 +213,39 @@ def test_search_out_of_passes_returns_a_feasible_solution_with_a_warning() -> No
         assert sol.kl == pytest.approx(
             policy_kl(sol.policy, reference, *forward_pass(dyn, sol.policy)).sum(), abs=1e-12
         )
+
+
+def test_discount_spreads_the_update_over_the_horizon_of_an_unstable_closed_loop() -> None:
+    """Linear cost (SUPERball's), reference closed loop with spectral radius 1.3: the update
+    only shifts the offsets k_t (the gains stay the reference's), by the cost-to-go gradient,
+    which grows backwards through the loop, so undiscounted the first fifth of the horizon
+    takes nearly all of the KL budget; with γ = 1/1.3 the later steps get their share."""
+    rng = np.random.default_rng(12)
+    Tn, dX, dU = 40, 5, 2
+    Fu = rng.standard_normal((dX, dU))
+    Kr = 0.3 * rng.standard_normal((dU, dX))
+    Fx = random_matrix_with_radius(rng, dX, 1.3) - Fu @ Kr  # closed loop Fx + Fu Kr
+    radius = np.max(np.abs(np.linalg.eigvals(Fx + Fu @ Kr)))
+    assert radius == pytest.approx(1.3)
+    dyn = LinearDynamics(
+        np.broadcast_to(np.hstack([Fx, Fu]), (Tn, dX, dX + dU)), np.zeros((Tn, dX)),
+        np.broadcast_to(1e-3 * np.eye(dX), (Tn, dX, dX)), np.zeros(dX), 1e-2 * np.eye(dX),
+    )
+    cost = QuadraticCost(
+        np.zeros((Tn, dX + dU, dX + dU)),
+        np.broadcast_to(np.r_[rng.standard_normal(dX), np.zeros(dU)], (Tn, dX + dU)),
+        np.zeros(Tn),
+    )
+    reference = LinearGaussianPolicy(
+        np.broadcast_to(Kr, (Tn, dU, dX)), np.zeros((Tn, dU)),
+        np.broadcast_to(0.5 * np.eye(dU), (Tn, dU, dU)),
+    )
+    share = {}
+    for gamma in (1.0, 1.0 / radius):
+        sol = solve_kl_constrained(dyn, cost, reference, 5.0, discount=gamma)
+        assert sol.status == "converged"
+        np.testing.assert_allclose(sol.policy.K, reference.K, atol=1e-8)
+        dk2 = np.sum((sol.policy.k - reference.k) ** 2, axis=1)
+        share[gamma] = dk2[: Tn // 5].sum() / dk2.sum()
+    assert share[1.0] > 0.9
+    assert share[1.0 / radius] < 0.5

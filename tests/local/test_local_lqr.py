@@ -12,6 +12,7 @@ from sb3_mdgps.local import (
     LinearGaussianPolicy,
     NotPositiveDefiniteError,
     QuadraticCost,
+    backward_pass,
     forward_pass,
     lqr,
 )
@@ -64,6 +65,31 @@ def test_lqr_matches_riccati(radius: float, seed: int) -> None:
     assert rel_err(pol.K, K) < 1e-8
     assert rel_err(pol.k, k) < 1e-8
     assert rel_err(pol.cov, cov) < 1e-8
+
+
+@pytest.mark.parametrize("gamma", [0.9, 0.5])
+def test_discounted_backward_pass_solves_the_discounted_problem(gamma: float) -> None:
+    """Discounting the next step's value by γ is minimising Σ γ^t c_t: the same mean
+    controller as the undiscounted pass on the costs γ^t c_t (against the Riccati solution of
+    that problem), with covariance (γ^t Quu)⁻¹ scaled back by γ^t; γ = 1 is plain LQR."""
+    rng = np.random.default_rng(7)
+    T, dX, dU = 20, 5, 2
+    dyn = random_dynamics(rng, T, dX, dU, 1.2)
+    cost = random_cost(rng, T, dX, dU)
+    w = gamma ** np.arange(T)
+    weighted = QuadraticCost(cost.Cm * w[:, None, None], cost.cv * w[:, None], cost.cc * w)
+    K, k, cov = backward_pass(dyn.Fm, dyn.fv, cost.Cm, cost.cv, discount=gamma)
+    K_ref, k_ref, cov_ref = riccati_affine(dyn, weighted)
+    assert rel_err(K, K_ref) < 1e-8
+    assert rel_err(k, k_ref) < 1e-8
+    assert rel_err(cov, cov_ref * w[:, None, None]) < 1e-8
+    plain = lqr(dyn, cost)
+    K1, k1, _ = backward_pass(dyn.Fm, dyn.fv, cost.Cm, cost.cv, discount=1.0)
+    assert np.array_equal(K1, plain.K) and np.array_equal(k1, plain.k)
+    assert rel_err(K, plain.K) > 1e-3  # the discount does change the answer
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="discount must be in"):
+            backward_pass(dyn.Fm, dyn.fv, cost.Cm, cost.cv, discount=bad)
 
 
 def test_long_horizon_gain_converges_to_dare() -> None:

@@ -167,6 +167,21 @@ def test_residual_variance_rule_does_not_hand_the_residual_on() -> None:
     np.testing.assert_allclose(policy_action_var(tight, residual), floor)
 
 
+def test_absolute_variance_floor_holds_under_both_rules() -> None:
+    """min_var bounds the variance from below whatever the controllers' precision says, and
+    leaves a larger variance alone."""
+    T = 5
+    tight = np.broadcast_to(np.diag([1e4, 1e2, 1.0]), (T, 3, 3))  # variances 1e-4, 1e-2, 1
+    np.testing.assert_allclose(policy_action_var(tight, min_var=0.1), [0.1, 0.1, 1.0])
+    residual = np.array([0.0, 0.0, 0.5])
+    np.testing.assert_allclose(
+        policy_action_var(tight, residual, min_var=0.1), [0.1, 0.1, 0.5]
+    )
+    np.testing.assert_allclose(policy_action_var(tight), [1e-4, 1e-2, 1.0])
+    with pytest.raises(ValueError, match="min_var"):
+        policy_action_var(tight, min_var=-1.0)
+
+
 def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None:
     """One MDGPS iteration with policy_var_rule="residual": the network's new variance is the
     controllers' 1 / diag(mean precision) less the mean residual its linearisations added."""
@@ -196,3 +211,9 @@ def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None
     np.testing.assert_allclose(
         model.policy.action_var.numpy(), policy_action_var(prec, residual), rtol=1e-6
     )
+
+    # The same iteration under a floor above what the rule gives: the floor is the variance.
+    floored = MDGPS("PointMass-v0", policy_var_rule="residual", min_policy_var=4.0, **kwargs)
+    floored.learn(total_timesteps=floored.steps_per_iteration(0))
+    assert policy_action_var(prec, residual).max() < 4.0
+    np.testing.assert_allclose(floored.policy.action_var.numpy(), 4.0)

@@ -93,6 +93,10 @@ def test_more_than_one_env_is_refused() -> None:
         ({"step_rule": "mc"}, "step_rule"),
         ({"step_rule": "samples", "on_policy_from": None}, "step_rule"),
         ({"policy_var_rule": "fixed"}, "policy_var_rule"),
+        ({"min_policy_var": -0.1}, "min_policy_var"),
+        ({"lqr_discount": 0.0}, "lqr_discount"),
+        ({"lqr_discount": 1.1}, "lqr_discount"),
+        ({"min_policy_var": float("nan")}, "min_policy_var"),
     ],
 )
 def test_bad_hyperparameters_are_named(kwargs: dict, name: str) -> None:
