@@ -1,0 +1,19 @@
+algo: mdgps
+conf: null
+device: cpu
+env: SuperBall-v0
+env_kwargs: {}
+eval_freq: 15000
+eval_scenario: null
+eval_seconds: 60.0
+eval_seed: 0
+eval_trials: 5
+hyperparams:
+  n_samples: 25
+log_folder: logs
+n_timesteps: 487500
+save_freq: 45000
+seed: 0
+variant: null
+vec_env: dummy
+verbose: 1
