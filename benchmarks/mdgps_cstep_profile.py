@@ -25,11 +25,10 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
+from model_results import record_model_run  # noqa: E402  (benchmarks/)
 
 import envs  # noqa: E402,F401  (registers SuperBall-v0)
 import sb3_mdgps.mdgps.local_ops as local_ops  # noqa: E402
@@ -99,11 +98,7 @@ def main() -> None:
             f"closed loop {r['radius_closed_loop']:.3f} | {cells}"
         )
     result = {"model": args.label or args.model, "iteration": model.iteration, "rows": rows}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    runs = json.loads(out.read_text()) if out.exists() else []
-    runs = [r for r in runs if r.get("model") != result["model"]] + [result]
-    out.write_text(json.dumps(runs, indent=2) + "\n")
+    record_model_run(args.out, result)
 
 
 if __name__ == "__main__":

@@ -26,10 +26,10 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
+from model_results import record_model_run  # noqa: E402  (benchmarks/)
 
 import envs  # noqa: E402,F401  (registers SuperBall-v0)
 from sb3_mdgps import MDGPS  # noqa: E402
@@ -84,11 +84,7 @@ def main() -> None:
         "by_prior_strength": linearisation_fidelity(model, args.strengths),
     }
     print(json.dumps(result, indent=2))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    runs = json.loads(out.read_text()) if out.exists() else []
-    runs = [r for r in runs if r.get("model") != result["model"]] + [result]
-    out.write_text(json.dumps(runs, indent=2) + "\n")
+    record_model_run(args.out, result)
 
 
 if __name__ == "__main__":
