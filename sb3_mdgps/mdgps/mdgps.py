@@ -66,6 +66,13 @@ STEP_RULES = ("laplace", "samples")
 #: iteration (1.0 -> 1.8 by 112,500 steps, 2.4 by 148,500; actions in [-1, 1]) and the policy
 #: collapsed after its best (10.5 m in 60 s, then 0.4 m); under "residual" it stays below 1.
 POLICY_VAR_RULES = ("precision", "residual")
+#: What the S-step fits at each sample.  ``"controller"`` (the paper's code): the C-step's
+#: controller's mean action, that is the linearised global policy plus the KL step, so the
+#: network is also pulled towards the linearisation wherever the linear fit misses it.
+#: ``"policy_step"``: the network's own mean action plus the same KL step (the controller's
+#: mean less the linearisation's), so an iteration whose C-step barely moves leaves the
+#: network where it was instead of refitting it to its own linear approximation.
+S_STEP_TARGETS = ("controller", "policy_step")
 #: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2)).  At 1,
 #: on SuperBall-v0's 15 samples of a 96-D state, the prior's 110 pseudo-counts of one
 #: time-invariant fit dominated each step's fit: the linearised policy missed the network's
@@ -152,6 +159,9 @@ class MDGPS(BaseAlgorithm):
         (:func:`sb3_mdgps.local.solve_kl_constrained`).
     :param min_policy_var: floor of the global policy's action variance after each S-step,
         so on-policy samples keep exploring (0: none, the paper's code).
+    :param s_step_target: the S-step's target mean actions (:data:`S_STEP_TARGETS`):
+        ``"controller"`` (the paper's code) or ``"policy_step"`` (the network's own actions
+        plus the C-step's change).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -183,6 +193,7 @@ class MDGPS(BaseAlgorithm):
         policy_var_rule: str = "residual",
         min_policy_var: float = 0.0,
         lqr_discount: float = 1.0,
+        s_step_target: str = "controller",
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -245,6 +256,10 @@ class MDGPS(BaseAlgorithm):
             isinstance(lqr_discount, (int, float)) and 0.0 < lqr_discount <= 1.0
         ):
             raise ValueError(f"lqr_discount must be in (0, 1], got {lqr_discount!r}")
+        if s_step_target not in S_STEP_TARGETS:
+            raise ValueError(
+                f"s_step_target must be one of {S_STEP_TARGETS}, got {s_step_target!r}"
+            )
         if isinstance(min_policy_var, bool) or not (
             isinstance(min_policy_var, (int, float)) and 0.0 <= min_policy_var < np.inf
         ):
@@ -278,6 +293,7 @@ class MDGPS(BaseAlgorithm):
         self.policy_var_rule = str(policy_var_rule)
         self.min_policy_var = float(min_policy_var)
         self.lqr_discount = float(lqr_discount)
+        self.s_step_target = str(s_step_target)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
         if _init_setup_model:
@@ -558,6 +574,7 @@ class MDGPS(BaseAlgorithm):
             pol_lin = linearize_policy(
                 d["X"][:, :T], pol_u.reshape(N, T, dU), var, self.policy_prior_strength
             )
+            d["policy_actions"], d["policy_lin"] = pol_u.reshape(N, T, dU), pol_lin
             # What the linearisation adds to the network's own variance (the residual rule).
             d["residual_var"] = np.mean(np.diagonal(pol_lin.cov, axis1=1, axis2=2), axis=0) - var
             # Laplace estimate of the global policy's cost under this iteration's model.
@@ -640,14 +657,19 @@ class MDGPS(BaseAlgorithm):
     def _s_step(
         self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
     ) -> float:
-        """Fit the global policy to the controllers' mean actions at all samples' states."""
+        """Fit the global policy to the controllers' mean actions at all samples' states (or,
+        under ``s_step_target="policy_step"`` and once a C-step has run, to the network's own
+        actions plus the controllers' change from the linearised policy)."""
         T = self.segment_steps
         obs, mu, prec = [], [], []
         for (c, seg), d in sorted(data.items()):
             ctrl = controllers[c][seg]
             X = d["X"][:, :T]
             N = len(X)
-            mu.append((np.einsum("tux,ntx->ntu", ctrl.K, X) + ctrl.k).reshape(N * T, -1))
+            target = _mean_actions(ctrl, X)
+            if self.s_step_target == "policy_step" and "policy_lin" in d:
+                target = d["policy_actions"] + target - _mean_actions(d["policy_lin"], X)
+            mu.append(target.reshape(N * T, -1))
             prec.append(
                 np.broadcast_to(ctrl.precision, (N, *ctrl.precision.shape)).reshape(
                     N * T, *ctrl.precision.shape[1:]
@@ -670,3 +692,8 @@ class MDGPS(BaseAlgorithm):
             residual_var=residual,
             min_var=self.min_policy_var,
         )
+
+
+def _mean_actions(policy: LinearGaussianPolicy, X: np.ndarray) -> np.ndarray:
+    """Mean actions K_t x + k_t of a time-varying linear policy at states X (N, T, dX)."""
+    return np.einsum("tux,ntx->ntu", policy.K, X) + policy.k

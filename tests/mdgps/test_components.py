@@ -217,3 +217,53 @@ def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None
     floored.learn(total_timesteps=floored.steps_per_iteration(0))
     assert policy_action_var(prec, residual).max() < 4.0
     np.testing.assert_allclose(floored.policy.action_var.numpy(), 4.0)
+
+
+def test_policy_step_target_is_the_network_plus_the_c_step_change(monkeypatch) -> None:
+    """s_step_target="policy_step": with controllers that equal the linearised policy (a
+    C-step that does not move), the S-step's targets are the network's own actions, so the
+    network stays put; the paper's "controller" targets are the linear fit, which misses
+    them.  With real C-step controllers the targets move the network by exactly the
+    controllers' change from the linearisation."""
+    import sb3_mdgps.mdgps.mdgps as mdgps_module
+    from sb3_mdgps import MDGPS
+
+    kwargs = dict(n_samples=3, segment_steps=6, n_segments=1, policy_train_steps=20, batch_size=8,
+                  seed=4)
+    model = MDGPS("PointMass-v0", s_step_target="policy_step", **kwargs)
+    seen = {}
+    original = model._s_step
+
+    def s_step(data, controllers):
+        seen["data"], seen["controllers"] = data, controllers
+        return original(data, controllers)
+
+    model._s_step = s_step
+    model.learn(total_timesteps=model.steps_per_iteration(0))
+    data, ctrls = seen["data"], seen["controllers"]
+    targets = []
+    monkeypatch.setattr(mdgps_module, "train_global_policy",
+                        lambda policy, obs, target, *a, **k: targets.append(target) or 0.0)
+
+    def mean(policy, X):
+        return np.einsum("tux,ntx->ntu", policy.K, X) + policy.k
+
+    keys = sorted(data)
+    T = model.segment_steps
+    own = np.concatenate([data[key]["policy_actions"].reshape(-1, 2) for key in keys])
+    lin = np.concatenate([mean(data[key]["policy_lin"], data[key]["X"][:, :T]).reshape(-1, 2)
+                          for key in keys])
+    step = np.concatenate([(mean(ctrls[c][s], data[c, s]["X"][:, :T])
+                            - mean(data[c, s]["policy_lin"], data[c, s]["X"][:, :T])).reshape(-1, 2)
+                           for c, s in keys])
+    as_lin = [[data[c, s]["policy_lin"]] for c, s in keys]  # one segment per condition
+    model._s_step(data, as_lin)
+    np.testing.assert_allclose(targets[-1], own, atol=1e-9)
+    model._s_step(data, ctrls)
+    np.testing.assert_allclose(targets[-1], own + step, atol=1e-9)
+    assert np.abs(step).max() > 1e-3  # the C-step did move
+
+    model.s_step_target = "controller"
+    model._s_step(data, as_lin)
+    np.testing.assert_allclose(targets[-1], lin, atol=1e-9)
+    assert np.abs(lin - own).mean() > 1e-4  # the linear fit misses the network

@@ -96,6 +96,7 @@ def test_more_than_one_env_is_refused() -> None:
         ({"min_policy_var": -0.1}, "min_policy_var"),
         ({"lqr_discount": 0.0}, "lqr_discount"),
         ({"lqr_discount": 1.1}, "lqr_discount"),
+        ({"s_step_target": "linearisation"}, "s_step_target"),
         ({"min_policy_var": float("nan")}, "min_policy_var"),
     ],
 )

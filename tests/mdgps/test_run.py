@@ -12,7 +12,8 @@ from sb3_mdgps.mdgps import MDGPS, MDGPSPolicy
 from tests.mdgps.helpers import optimal_cost, policy_costs
 
 
-def test_global_policy_reaches_optimal_cost_from_every_start() -> None:
+@pytest.mark.parametrize("s_step_target", ["controller", "policy_step"])
+def test_global_policy_reaches_optimal_cost_from_every_start(s_step_target: str) -> None:
     T, L = 30, 2
     model = MDGPS(
         "PointMass-v0",
@@ -23,6 +24,7 @@ def test_global_policy_reaches_optimal_cost_from_every_start() -> None:
         segment_delay=1,
         policy_train_steps=400,
         dynamics_regularization=0.0,  # exactly linear dynamics: an unbiased fit is optimal
+        s_step_target=s_step_target,
         seed=0,
     )
     eval_env = gym.make("PointMass-v0")
