@@ -25,7 +25,8 @@ SuperBall-v0:
   # 0.1 floor stalls six faces (benchmarks/results/mdgps_step_floor.json: -0.10 m vs 5.91 m)
   min_step_mult: 1.0
   max_step_mult: 10.0
-  # Two departures from the paper's code that stop the collapse after ~15 iterations
+  # Two departures from the paper's code that stop the collapse after ~15 iterations (seeds 0
+  # and 1; seed 2 still declines after 76,500 steps)
   # (sb3_mdgps/mdgps/mdgps.py, POLICY_VAR_RULES and DEFAULT_POLICY_PRIOR_STRENGTH): the
   # policy's variance is set without the linearisation's residual, which the paper's rule
   # handed on every iteration (1.0 -> 2.4 by 148,500 steps), and the linearisation's prior

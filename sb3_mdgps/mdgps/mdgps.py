@@ -79,8 +79,9 @@ S_STEP_TARGETS = ("controller", "policy_step")
 #: own actions at the samples by 0.26 on average (0.84 for the worst condition-segment;
 #: actions in [-1, 1]), and every S-step pulled the network towards that blur; at 0.05 the
 #: miss is 0.08 (0.42) (the iteration-15 checkpoint's samples,
-#: benchmarks/mdgps_linearisation.py).  With the "residual" variance rule beside it the run
-#: no longer collapses; either alone still does (results/training/README.md).
+#: benchmarks/mdgps_linearisation.py).  With the "residual" variance rule beside it the
+#: seed-0 and seed-1 runs no longer collapse (seed 2 still declines); either alone still
+#: does (results/training/README.md).
 DEFAULT_POLICY_PRIOR_STRENGTH = 0.05
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
 #: [x, u, x'] tuples, from the 20 most recent trajectories (``dynamics_prior_kwargs``
