@@ -67,7 +67,7 @@ def cstep_profile(model: MDGPS, discounts: list[float]) -> list[dict]:
         bound = model.base_kl_step * T  # the step multiplier's floor
         for gamma in discounts:
             ctrl, eta, kl = local_ops.c_step(dyn, d["cost"], lin, bound, 1.0, discount=gamma)
-            du = np.abs(np.einsum("tux,ntx->ntu", ctrl.K - lin.K, X) + (ctrl.k - lin.k))
+            du = np.abs(ctrl.mean_actions(X) - lin.mean_actions(X))
             per_step = du.mean(axis=(0, 2))
             row["by_discount"][str(gamma)] = {
                 "eta": eta,

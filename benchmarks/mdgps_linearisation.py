@@ -51,7 +51,7 @@ def linearisation_fidelity(model: MDGPS, strengths: list[float]) -> dict[str, di
             U = model.policy.mean_actions_numpy(O.reshape(N * T, -1)).reshape(N, T, -1)
             for s in strengths:
                 lin = linearize_policy(X, U, var, s)
-                fit = np.einsum("tux,ntx->ntu", lin.K, X) + lin.k
+                fit = lin.mean_actions(X)
                 misses[s].append(float(np.mean(np.abs(fit - U))))
                 cov = np.mean(np.diagonal(lin.cov, axis1=1, axis2=2), axis=0)
                 residuals[s].append(float(np.mean(cov - var)))

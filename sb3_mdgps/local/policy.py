@@ -109,6 +109,14 @@ class LinearGaussianPolicy:
             raise ValueError(f"x must end in dimension dX={self.dX}, got shape {x.shape}")
         return x @ self._K[t].T + self._k[t]
 
+    def mean_actions(self, X: np.ndarray) -> np.ndarray:
+        """Mean actions K_t x + k_t at every step of a batch of trajectories X (N, T, dX),
+        (N, T, dU)."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 3 or X.shape[1:] != (self.T, self.dX):
+            raise ValueError(f"X must have shape (N, T={self.T}, dX={self.dX}), got {X.shape}")
+        return np.einsum("tux,ntx->ntu", self._K, X) + self._k
+
     def act(
         self,
         t: int,

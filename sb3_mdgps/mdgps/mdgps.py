@@ -667,9 +667,9 @@ class MDGPS(BaseAlgorithm):
             ctrl = controllers[c][seg]
             X = d["X"][:, :T]
             N = len(X)
-            target = _mean_actions(ctrl, X)
+            target = ctrl.mean_actions(X)
             if self.s_step_target == "policy_step" and "policy_lin" in d:
-                target = d["policy_actions"] + target - _mean_actions(d["policy_lin"], X)
+                target = d["policy_actions"] + target - d["policy_lin"].mean_actions(X)
             mu.append(target.reshape(N * T, -1))
             prec.append(
                 np.broadcast_to(ctrl.precision, (N, *ctrl.precision.shape)).reshape(
@@ -693,8 +693,3 @@ class MDGPS(BaseAlgorithm):
             residual_var=residual,
             min_var=self.min_policy_var,
         )
-
-
-def _mean_actions(policy: LinearGaussianPolicy, X: np.ndarray) -> np.ndarray:
-    """Mean actions K_t x + k_t of a time-varying linear policy at states X (N, T, dX)."""
-    return np.einsum("tux,ntx->ntu", policy.K, X) + policy.k

@@ -24,6 +24,18 @@ def test_act_samples_have_policy_moments() -> None:
     assert np.allclose(pol.act(2, x, noise=np.zeros(2)), pol.mean(2, x))
 
 
+def test_mean_actions_of_trajectories_are_each_steps_mean() -> None:
+    rng = np.random.default_rng(5)
+    pol = make_policy(rng)
+    X = rng.standard_normal((7, pol.T, 3))
+    U = pol.mean_actions(X)
+    assert U.shape == (7, pol.T, 2)
+    for t in range(pol.T):
+        np.testing.assert_allclose(U[:, t], pol.mean(t, X[:, t]), atol=1e-12)
+    with pytest.raises(ValueError, match="X must have shape"):
+        pol.mean_actions(X[:, :-1])
+
+
 def test_cholesky_and_precision_are_consistent() -> None:
     pol = make_policy(np.random.default_rng(1))
     assert np.allclose(pol.chol @ np.swapaxes(pol.chol, 1, 2), pol.cov)

@@ -182,14 +182,13 @@ def test_absolute_variance_floor_holds_under_both_rules() -> None:
         policy_action_var(tight, min_var=-1.0)
 
 
-def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None:
-    """One MDGPS iteration with policy_var_rule="residual": the network's new variance is the
-    controllers' 1 / diag(mean precision) less the mean residual its linearisations added."""
-    from sb3_mdgps import MDGPS
+#: One short point-mass iteration, for the tests that look at what its S-step was given.
+ONE_ITERATION = dict(n_samples=3, segment_steps=6, n_segments=1, policy_train_steps=20,
+                     batch_size=8)
 
-    kwargs = dict(n_samples=3, segment_steps=6, n_segments=1, policy_train_steps=20, batch_size=8,
-                  seed=3)
-    model = MDGPS("PointMass-v0", policy_var_rule="residual", **kwargs)
+
+def first_s_step_inputs(model) -> tuple[dict, list]:
+    """Run ``model``'s first iteration; the (data, controllers) of its final S-step."""
     seen = {}
     original = model._s_step
 
@@ -199,7 +198,17 @@ def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None
 
     model._s_step = s_step
     model.learn(total_timesteps=model.steps_per_iteration(0))
-    data, ctrls = seen["data"], seen["controllers"]
+    return seen["data"], seen["controllers"]
+
+
+def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None:
+    """One MDGPS iteration with policy_var_rule="residual": the network's new variance is the
+    controllers' 1 / diag(mean precision) less the mean residual its linearisations added."""
+    from sb3_mdgps import MDGPS
+
+    kwargs = dict(ONE_ITERATION, seed=3)
+    model = MDGPS("PointMass-v0", policy_var_rule="residual", **kwargs)
+    data, ctrls = first_s_step_inputs(model)
     assert all("residual_var" in d for d in data.values())
     N, T, dU = model.n_samples, model.segment_steps, model.action_space.shape[0]
     prec = np.concatenate([
@@ -228,33 +237,20 @@ def test_policy_step_target_is_the_network_plus_the_c_step_change(monkeypatch) -
     import sb3_mdgps.mdgps.mdgps as mdgps_module
     from sb3_mdgps import MDGPS
 
-    kwargs = dict(n_samples=3, segment_steps=6, n_segments=1, policy_train_steps=20, batch_size=8,
-                  seed=4)
-    model = MDGPS("PointMass-v0", s_step_target="policy_step", **kwargs)
-    seen = {}
-    original = model._s_step
-
-    def s_step(data, controllers):
-        seen["data"], seen["controllers"] = data, controllers
-        return original(data, controllers)
-
-    model._s_step = s_step
-    model.learn(total_timesteps=model.steps_per_iteration(0))
-    data, ctrls = seen["data"], seen["controllers"]
+    model = MDGPS("PointMass-v0", s_step_target="policy_step", **ONE_ITERATION, seed=4)
+    data, ctrls = first_s_step_inputs(model)
     targets = []
     monkeypatch.setattr(mdgps_module, "train_global_policy",
                         lambda policy, obs, target, *a, **k: targets.append(target) or 0.0)
 
-    def mean(policy, X):
-        return np.einsum("tux,ntx->ntu", policy.K, X) + policy.k
-
     keys = sorted(data)
     T = model.segment_steps
+    X = {key: data[key]["X"][:, :T] for key in keys}
     own = np.concatenate([data[key]["policy_actions"].reshape(-1, 2) for key in keys])
-    lin = np.concatenate([mean(data[key]["policy_lin"], data[key]["X"][:, :T]).reshape(-1, 2)
+    lin = np.concatenate([data[key]["policy_lin"].mean_actions(X[key]).reshape(-1, 2)
                           for key in keys])
-    step = np.concatenate([(mean(ctrls[c][s], data[c, s]["X"][:, :T])
-                            - mean(data[c, s]["policy_lin"], data[c, s]["X"][:, :T])).reshape(-1, 2)
+    step = np.concatenate([(ctrls[c][s].mean_actions(X[c, s])
+                            - data[c, s]["policy_lin"].mean_actions(X[c, s])).reshape(-1, 2)
                            for c, s in keys])
     as_lin = [[data[c, s]["policy_lin"]] for c, s in keys]  # one segment per condition
     model._s_step(data, as_lin)
