@@ -11,6 +11,7 @@ from sb3_mdgps.local.kl import (
     kl_penalty,
     policy_kl,
     solve_kl_constrained,
+    solve_kl_constrained_per_step,
 )
 from sb3_mdgps.local.lqr import (
     KLTerm,
@@ -41,5 +42,6 @@ __all__ = [
     "lqr",
     "policy_kl",
     "solve_kl_constrained",
+    "solve_kl_constrained_per_step",
     "transition_tuples",
 ]

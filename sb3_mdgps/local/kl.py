@@ -91,7 +91,7 @@ class KLConstrainedSolution:
 
     Attributes:
         policy: the new policy.
-        eta: its Lagrange multiplier η.
+        eta: its Lagrange multiplier η (a (T,) array of η_t under per-step bounds).
         kl: its total KL divergence from the reference over the horizon.
         n_passes: backward passes spent (one per η tried).
         status: "converged" (|KL − ε| ≤ kl_tol·ε), "slack" (KL < ε even at eta_min),
@@ -101,7 +101,7 @@ class KLConstrainedSolution:
     """
 
     policy: LinearGaussianPolicy
-    eta: float
+    eta: float | np.ndarray
     kl: float
     n_passes: int
     status: str
@@ -310,3 +310,121 @@ def solve_kl_constrained(
         stacklevel=2,
     )
     return KLConstrainedSolution(hi[1], math.exp(hi[0]), hi[2], evals, "max_passes")
+
+
+@single_threaded_blas
+def solve_kl_constrained_per_step(
+    dynamics: LinearDynamics,
+    cost: QuadraticCost,
+    reference: LinearGaussianPolicy,
+    kl_bound: float,
+    *,
+    eta0: float | np.ndarray = 1.0,
+    eta_min: float = 1e-8,
+    eta_max: float = 1e16,
+    kl_tol: float = 0.1,
+    max_passes: int = 50,
+    discount: float = 1.0,
+) -> KLConstrainedSolution:
+    """Like :func:`solve_kl_constrained`, with a bound on each step's KL instead of their
+    sum: E_{p(x_t)} KL(p(u_t|x_t) ‖ π(u_t|x_t)) ≤ ε for every t, one multiplier η_t per step
+    (the reference GPS code's ``cons_per_step``).
+
+    Under the total bound a cost-to-go gradient that grows backwards through the fitted
+    closed loop puts the whole budget on a segment's first steps and leaves the rest where
+    the reference is; here every step may move by ε.  The multipliers are updated in log
+    space, log η_t += ½ log(KL_t / ε): where the steps decouple (a cost linear in the state,
+    no action cost, so the update only shifts the offsets and KL_t ∝ η_t⁻²) that is exact
+    and the search converges in two passes; otherwise it is a fixed-point step, halved for a
+    step each time its excess changes sign.  A
+    non-positive-definite Quu at step t raises η_t (and the earlier steps', which that pass
+    did not reach) tenfold, and η_t never returns to that value.
+
+    Args:
+        kl_bound: ε > 0, the bound on each step's KL.
+        eta0: initial multipliers, a scalar or (T,) (e.g. the previous iteration's).
+        kl_tol: converged when every step has |KL_t − ε| ≤ kl_tol·ε, or KL_t < ε with η_t
+            at ``eta_min``.
+        Others as in :func:`solve_kl_constrained`.
+
+    Returns:
+        The solution; ``eta`` is then the (T,) array of multipliers and ``kl`` the total KL.
+        Out of passes, the solution found that exceeds ε least (and then leaves the least
+        of it unused) is returned with status "max_passes" and a RuntimeWarning.
+    """
+    check_cost_fits(dynamics, cost)
+    check_policy_fits(dynamics, reference, "reference")
+    if not (math.isfinite(kl_bound) and kl_bound > 0):
+        raise ValueError(f"kl_bound must be a finite positive number, got {kl_bound}")
+    if not 0 < eta_min < eta_max or not math.isfinite(eta_max):
+        raise ValueError(f"need 0 < eta_min < eta_max < inf, got {eta_min}, {eta_max}")
+    T = dynamics.T
+    eta0 = np.broadcast_to(np.asarray(eta0, dtype=np.float64), (T,))
+    if not np.all(eta0 > 0):
+        raise ValueError(f"eta0 must be > 0, got {eta0}")
+    if not 0 < kl_tol < 1:
+        raise ValueError(f"kl_tol must be in (0, 1), got {kl_tol}")
+    if max_passes < 2:
+        raise ValueError(f"max_passes must be >= 2, got {max_passes}")
+
+    PKLm, PKLv = kl_penalty(reference)
+    term = KLTerm(reference.K, reference.k, reference.precision, PKLm, PKLv)
+    s_min, s_max = math.log(eta_min), math.log(eta_max)
+    s = np.clip(np.log(eta0), s_min, s_max)
+    rate = np.full(T, 0.5)  # exact where KL_t ∝ η_t⁻²
+    floor = np.full(T, s_min)  # log η_t known to leave Quu not positive definite
+    g_prev: np.ndarray | None = None
+    # (score, policy, eta, total KL, worst KL_t): the least excess over the bound, then the
+    # least unused budget at steps not already at eta_min
+    best: tuple[tuple[float, float], LinearGaussianPolicy, np.ndarray, float, float] | None
+    best = None
+    for n_pass in range(1, max_passes + 1):
+        try:
+            K, k, cov = backward_pass(
+                dynamics.Fm,
+                dynamics.fv,
+                cost.Cm,
+                cost.cv,
+                term,
+                discount=discount,
+                eta=np.exp(s),
+            )
+        except NotPositiveDefiniteError as err:
+            # η_t is too small: never go back below it.  The pass stopped at t, so the
+            # earlier steps are untested; raise them alike so the next pass reaches them.
+            floor[err.t] = max(floor[err.t], s[err.t])
+            s[: err.t + 1] = np.minimum(s[: err.t + 1] + math.log(10.0), s_max)
+            continue
+        policy = LinearGaussianPolicy(K, k, cov)
+        mu, sigma = forward_pass(dynamics, policy)
+        kl_t = policy_kl(policy, reference, mu, sigma)
+        if not np.all(np.isfinite(kl_t)):
+            s = np.minimum(s + math.log(10.0), s_max)
+            continue
+        ratio = kl_t / kl_bound
+        unused = np.where(s > s_min, np.maximum(1.0 - ratio, 0.0), 0.0)
+        score = (max(float(ratio.max()) - 1.0 - kl_tol, 0.0), float(unused.mean()))
+        if best is None or score < best[0]:
+            best = (score, policy, np.exp(s), float(kl_t.sum()), float(kl_t.max()))
+        slack_at_min = (kl_t < kl_bound) & (s <= s_min)
+        if np.all((np.abs(kl_t - kl_bound) <= kl_tol * kl_bound) | slack_at_min):
+            return KLConstrainedSolution(policy, np.exp(s), float(kl_t.sum()), n_pass, "converged")
+        g = np.log(np.maximum(kl_t, 1e-300)) - math.log(kl_bound)
+        if g_prev is not None:  # a step whose excess changed sign overshot: damp it
+            rate = np.where(g * g_prev < 0, 0.5 * rate, rate)
+        s, g_prev = np.clip(s + rate * g, floor + 0.01 * (floor > s_min), s_max), g
+    if best is None:
+        warnings.warn(
+            f"no pass had a positive-definite Quu in {max_passes} passes; returning the "
+            "reference policy",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return KLConstrainedSolution(reference, np.full(T, eta_max), 0.0, max_passes, "eta_max")
+    warnings.warn(
+        f"per-step eta search stopped after {max_passes} passes, worst step KL "
+        f"{best[4]:.3g} (bound {kl_bound:.3g})",
+        RuntimeWarning,
+        stacklevel=2,
+    )
+    return KLConstrainedSolution(best[1], best[2], best[3], max_passes, "max_passes")

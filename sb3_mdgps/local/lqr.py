@@ -90,6 +90,7 @@ def backward_pass(
     cv: np.ndarray,
     kl_term: KLTerm | None = None,
     discount: float = 1.0,
+    eta: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Dynamic programming for the maximum-entropy LQR problem min E[Σ c_t] − Σ H(p(u_t|x_t)),
     with c_t the quadratic (Cm, cv) plus, if given, the penalty ``kl_term`` −log π(u|x).
@@ -110,6 +111,11 @@ def backward_pass(
         Fm (T, dX, dX+dU), fv (T, dX): dynamics; Cm (T, dX+dU, dX+dU), cv (T, dX+dU): cost.
         kl_term: optional penalty of a reference policy.
         discount: γ in (0, 1]; 1 is the undiscounted problem.
+        eta: optional (T,) multipliers η_t > 0 of a KL penalty weighted per step: the
+            problem is then min E[Σ c_t + η_t KL_t(p ‖ π)], the cost given unscaled, each
+            step's Q divided by its own η_t to choose the action and the value carried back
+            in cost units (V_t = η_t times the scaled value).  A constant η equals passing
+            Cm/η, cv/η without it.
 
     Returns:
         K (T, dU, dX), k (T, dU), cov (T, dU, dU).
@@ -120,6 +126,12 @@ def backward_pass(
     if not 0.0 < discount <= 1.0:
         raise ValueError(f"discount must be in (0, 1], got {discount!r}")
     T, dX, dXU = Fm.shape
+    if eta is not None:
+        eta = np.asarray(eta, dtype=np.float64)
+        if eta.shape != (T,) or not np.all(np.isfinite(eta)) or not np.all(eta > 0):
+            raise ValueError(f"eta must be {T} finite values > 0, got shape {eta.shape}")
+        if kl_term is None:
+            raise ValueError("eta weighs a KL penalty: pass kl_term with it")
     dU = dXU - dX
     K = np.empty((T, dU, dX))
     k = np.empty((T, dU))
@@ -134,6 +146,10 @@ def backward_pass(
         FtV = F.T @ (discount * V)
         Q_rest = symmetrize(Cm[t] + FtV @ F)
         q_rest = cv[t] + FtV @ fv[t] + discount * (F.T @ v)
+        scale = 1.0
+        if eta is not None:  # choose u in units of this step's penalty, carry V in cost units
+            scale = float(eta[t])
+            Q_rest, q_rest = Q_rest / scale, q_rest / scale
         if kl_term is None:
             Q, q = Q_rest, q_rest
         else:
@@ -159,7 +175,8 @@ def backward_pass(
             PdK = kl_term.P[t] @ dK
             V += dK.T @ PdK
             v += PdK.T @ (k[t] - kl_term.k[t])
-        V = symmetrize(V)
+        V = symmetrize(V) * scale
+        v = v * scale
     return K, k, cov
 
 

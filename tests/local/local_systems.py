@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sb3_mdgps.local import LinearDynamics, QuadraticCost
+from sb3_mdgps.local import LinearDynamics, LinearGaussianPolicy, QuadraticCost
 
 
 def random_matrix_with_radius(rng: np.random.Generator, n: int, radius: float) -> np.ndarray:
@@ -35,3 +35,32 @@ def random_cost(rng: np.random.Generator, T: int, dX: int, dU: int) -> Quadratic
     """Convex quadratic cost with cross terms and linear terms."""
     Cm = np.stack([random_spd(rng, dX + dU) for _ in range(T)])
     return QuadraticCost(Cm, rng.standard_normal((T, dX + dU)), rng.standard_normal(T))
+
+
+def unstable_loop_linear_cost(
+    rng: np.random.Generator, T: int, dX: int, dU: int, radius: float
+) -> tuple[LinearDynamics, QuadraticCost, LinearGaussianPolicy]:
+    """SUPERball's C-step in miniature: a cost linear in the state (no action cost) and a
+    reference policy whose closed loop Fx + Fu K has spectral radius ``radius``, so the
+    cost-to-go gradient grows backwards through it."""
+    Fu = rng.standard_normal((dX, dU))
+    Kr = 0.3 * rng.standard_normal((dU, dX))
+    Fx = random_matrix_with_radius(rng, dX, radius) - Fu @ Kr
+    dyn = LinearDynamics(
+        np.broadcast_to(np.hstack([Fx, Fu]), (T, dX, dX + dU)),
+        np.zeros((T, dX)),
+        np.broadcast_to(1e-3 * np.eye(dX), (T, dX, dX)),
+        np.zeros(dX),
+        1e-2 * np.eye(dX),
+    )
+    cost = QuadraticCost(
+        np.zeros((T, dX + dU, dX + dU)),
+        np.broadcast_to(np.r_[rng.standard_normal(dX), np.zeros(dU)], (T, dX + dU)),
+        np.zeros(T),
+    )
+    reference = LinearGaussianPolicy(
+        np.broadcast_to(Kr, (T, dU, dX)),
+        np.zeros((T, dU)),
+        np.broadcast_to(0.5 * np.eye(dU), (T, dU, dU)),
+    )
+    return dyn, cost, reference

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from local_systems import random_cost, random_dynamics, random_matrix_with_radius, random_spd
+from local_systems import (
+    random_cost,
+    random_dynamics,
+    random_matrix_with_radius,
+    random_spd,
+    unstable_loop_linear_cost,
+)
 
 from sb3_mdgps.local import (
     LinearDynamics,
@@ -221,25 +227,10 @@ def test_discount_spreads_the_update_over_the_horizon_of_an_unstable_closed_loop
     which grows backwards through the loop, so undiscounted the first fifth of the horizon
     takes nearly all of the KL budget; with γ = 1/1.3 the later steps get their share."""
     rng = np.random.default_rng(12)
-    Tn, dX, dU = 40, 5, 2
-    Fu = rng.standard_normal((dX, dU))
-    Kr = 0.3 * rng.standard_normal((dU, dX))
-    Fx = random_matrix_with_radius(rng, dX, 1.3) - Fu @ Kr  # closed loop Fx + Fu Kr
-    radius = np.max(np.abs(np.linalg.eigvals(Fx + Fu @ Kr)))
+    Tn = 40
+    dyn, cost, reference = unstable_loop_linear_cost(rng, Tn, 5, 2, 1.3)
+    radius = np.max(np.abs(np.linalg.eigvals(dyn.Fx[0] + dyn.Fu[0] @ reference.K[0])))
     assert radius == pytest.approx(1.3)
-    dyn = LinearDynamics(
-        np.broadcast_to(np.hstack([Fx, Fu]), (Tn, dX, dX + dU)), np.zeros((Tn, dX)),
-        np.broadcast_to(1e-3 * np.eye(dX), (Tn, dX, dX)), np.zeros(dX), 1e-2 * np.eye(dX),
-    )
-    cost = QuadraticCost(
-        np.zeros((Tn, dX + dU, dX + dU)),
-        np.broadcast_to(np.r_[rng.standard_normal(dX), np.zeros(dU)], (Tn, dX + dU)),
-        np.zeros(Tn),
-    )
-    reference = LinearGaussianPolicy(
-        np.broadcast_to(Kr, (Tn, dU, dX)), np.zeros((Tn, dU)),
-        np.broadcast_to(0.5 * np.eye(dU), (Tn, dU, dU)),
-    )
     share = {}
     for gamma in (1.0, 1.0 / radius):
         sol = solve_kl_constrained(dyn, cost, reference, 5.0, discount=gamma)
