@@ -8,9 +8,10 @@ and with it the KL budget, piles up on the first steps of the segment, and eta m
 keep the KL within the bound.  This script loads an MDGPS checkpoint (a zoo run's
 rl_model_*_steps.zip), samples one iteration with the global policy, and reports per
 condition-segment the median spectral radius of the fitted Fx and of Fx + Fu K, and for each
-discount of the backward pass (``MDGPS(lqr_discount=...)``) the eta the update needs and its
-mean absolute action change at the sampled states in steps 0-9, 10-29 and 30-49 of the
-segment.  Writes benchmarks/results/mdgps_cstep_profile.json (``--out``).
+discount of the backward pass (``MDGPS(lqr_discount=...)``), and for the per-step bound
+(``MDGPS(kl_constraint="per_step")``, key "per_step"), the eta the update needs (per step:
+its geometric mean) and its mean absolute action change at the sampled states in steps 0-9,
+10-29 and 30-49 of the segment.  Writes benchmarks/results/mdgps_cstep_profile.json (``--out``).
 
     python benchmarks/mdgps_cstep_profile.py \
         --model logs/mdgps/SuperBall-v0_1/rl_model_148500_steps.zip [--label NAME]
@@ -44,7 +45,7 @@ def spectral_radius(A: np.ndarray) -> float:
     return float(np.median([np.abs(np.linalg.eigvals(a)).max() for a in A]))
 
 
-def cstep_profile(model: MDGPS, discounts: list[float]) -> list[dict]:
+def cstep_profile(model: MDGPS, discounts: list[float], per_step: bool) -> list[dict]:
     """One iteration of samples of ``model``; the C-step of each condition-segment."""
     _, callback = model._setup_learn(model.steps_per_iteration(model.iteration), None)
     data = model._fit_models(model._collect(callback))
@@ -64,15 +65,17 @@ def cstep_profile(model: MDGPS, discounts: list[float]) -> list[dict]:
             "radius_closed_loop": spectral_radius(dyn.Fx + dyn.Fu @ lin.K),
             "by_discount": {},
         }
-        bound = model.base_kl_step * T  # the step multiplier's floor
-        for gamma in discounts:
-            ctrl, eta, kl = local_ops.c_step(dyn, d["cost"], lin, bound, 1.0, discount=gamma)
-            du = np.abs(ctrl.mean_actions(X) - lin.mean_actions(X))
-            per_step = du.mean(axis=(0, 2))
-            row["by_discount"][str(gamma)] = {
-                "eta": eta,
+        step_kl = model.base_kl_step  # at the step multiplier's floor
+        variants = [(str(g), g, False) for g in discounts] + per_step * [("per_step", 1.0, True)]
+        for key, gamma, by_step in variants:
+            ctrl, eta, kl = local_ops.c_step(
+                dyn, d["cost"], lin, step_kl, 1.0, discount=gamma, per_step=by_step
+            )
+            du = np.abs(ctrl.mean_actions(X) - lin.mean_actions(X)).mean(axis=(0, 2))
+            row["by_discount"][key] = {
+                "eta": float(np.exp(np.mean(np.log(eta)))),
                 "kl": kl,
-                "action_change": {f"{a}-{b - 1}": float(per_step[a:b].mean()) for a, b in WINDOWS},
+                "action_change": {f"{a}-{b - 1}": float(du[a:b].mean()) for a, b in WINDOWS},
             }
         rows.append(row)
     return rows
@@ -83,13 +86,16 @@ def main() -> None:
     parser.add_argument("--model", required=True, help="an MDGPS checkpoint of a zoo run")
     parser.add_argument("--label", help="the run's name in the results file (default: --model)")
     parser.add_argument("--discounts", type=float, nargs="+", default=[1.0, 0.9, 0.8])
+    parser.add_argument(
+        "--no-per-step", action="store_true", help="leave out the per-step KL bound"
+    )
     parser.add_argument("--out", default="benchmarks/results/mdgps_cstep_profile.json")
     args = parser.parse_args()
     model = MDGPS.load(args.model, env=gym.make("SuperBall-v0"), device="cpu")
-    rows = cstep_profile(model, args.discounts)
+    rows = cstep_profile(model, args.discounts, per_step=not args.no_per_step)
     for r in rows:
         cells = " | ".join(
-            f"γ {g}: η {v['eta']:.3g}, Δu "
+            f"{g}: η {v['eta']:.3g}, Δu "
             + " ".join(f"{x:.3f}" for x in v["action_change"].values())
             for g, v in r["by_discount"].items()
         )

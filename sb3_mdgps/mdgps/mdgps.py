@@ -9,6 +9,7 @@ the global policy to the new controllers by precision-weighted supervised learni
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any, ClassVar, TypeVar
@@ -73,6 +74,12 @@ POLICY_VAR_RULES = ("precision", "residual")
 #: mean less the linearisation's), so an iteration whose C-step barely moves leaves the
 #: network where it was instead of refitting it to its own linear approximation.
 S_STEP_TARGETS = ("controller", "policy_step")
+#: The C-step's trust region (``MDGPS(kl_constraint=...)``).  ``"total"`` (the paper's code):
+#: the KL summed over the segment is at most base_kl_step * step_mult * T, one multiplier η.
+#: ``"per_step"``: each step's KL is at most base_kl_step * step_mult, one η_t per step
+#: (:func:`sb3_mdgps.local.solve_kl_constrained_per_step`), so the budget cannot pile up on
+#: a segment's first steps.
+KL_CONSTRAINTS = ("total", "per_step")
 #: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2)).  At 1,
 #: on SuperBall-v0's 15 samples of a 96-D state, the prior's 110 pseudo-counts of one
 #: time-invariant fit dominated each step's fit: the linearised policy missed the network's
@@ -100,7 +107,10 @@ def next_step_mult(
     the one measured, and move the step multiplier towards its optimum,
     new = predicted / (2 max(1e-4, predicted - actual)), clipped to [0.1, 5] per iteration
     and the result to ``bounds``.  Actual = predicted keeps growing the step; a worse cost
-    than before (actual < 0) shrinks it."""
+    than before (actual < 0) shrinks it.  Where either improvement is not finite (the
+    fitted model's forward pass overflowed) nothing is measured and the step stays."""
+    if not (math.isfinite(predicted) and math.isfinite(actual)):
+        return float(step_mult)
     new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
     new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
     return float(np.clip(step_mult * new_mult, *bounds))
@@ -149,6 +159,9 @@ class MDGPS(BaseAlgorithm):
         [x; u] variance (:data:`DEFAULT_DYNAMICS_REGULARIZATION`); 0 keeps only the fit's
         absolute 1e-6.
     :param clip_actions: clip sampled actions to the action space.
+    :param fit_applied_actions: with ``clip_actions``, the policy's linearisation and the
+        S-step's targets use actions clipped to the action space, the ones the environment
+        runs (:meth:`_fit_actions`); False fits the unclipped ones.
     :param policy_var_rule: the global policy's action variance after each S-step:
         ``"residual"`` (default: 1 / diag of the controllers' mean precision less what the
         policy's linearisation adds to the network's variance, so the variance does not
@@ -163,6 +176,9 @@ class MDGPS(BaseAlgorithm):
     :param s_step_target: the S-step's target mean actions (:data:`S_STEP_TARGETS`):
         ``"controller"`` (the paper's code) or ``"policy_step"`` (the network's own actions
         plus the C-step's change).
+    :param kl_constraint: the C-step's trust region (:data:`KL_CONSTRAINTS`): ``"total"``
+        (the paper's code) or ``"per_step"`` (the same budget, base_kl_step * step_mult on
+        each step).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -191,10 +207,12 @@ class MDGPS(BaseAlgorithm):
         dynamics_prior_kwargs: dict[str, Any] | None = None,
         dynamics_regularization: float = DEFAULT_DYNAMICS_REGULARIZATION,
         clip_actions: bool = True,
+        fit_applied_actions: bool = False,
         policy_var_rule: str = "residual",
         min_policy_var: float = 0.0,
         lqr_discount: float = 1.0,
         s_step_target: str = "controller",
+        kl_constraint: str = "total",
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -261,6 +279,10 @@ class MDGPS(BaseAlgorithm):
             raise ValueError(
                 f"s_step_target must be one of {S_STEP_TARGETS}, got {s_step_target!r}"
             )
+        if kl_constraint not in KL_CONSTRAINTS:
+            raise ValueError(
+                f"kl_constraint must be one of {KL_CONSTRAINTS}, got {kl_constraint!r}"
+            )
         if isinstance(min_policy_var, bool) or not (
             isinstance(min_policy_var, (int, float)) and 0.0 <= min_policy_var < np.inf
         ):
@@ -291,10 +313,12 @@ class MDGPS(BaseAlgorithm):
         self.dynamics_prior_kwargs = {**DEFAULT_DYNAMICS_PRIOR, **(dynamics_prior_kwargs or {})}
         self.dynamics_regularization = float(dynamics_regularization)
         self.clip_actions = bool(clip_actions)
+        self.fit_applied_actions = bool(fit_applied_actions)
         self.policy_var_rule = str(policy_var_rule)
         self.min_policy_var = float(min_policy_var)
         self.lqr_discount = float(lqr_discount)
         self.s_step_target = str(s_step_target)
+        self.kl_constraint = str(kl_constraint)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
         if _init_setup_model:
@@ -330,7 +354,8 @@ class MDGPS(BaseAlgorithm):
                 for _ in range(C)
             ],
             "step_mult": np.ones((C, L)),
-            "eta": np.ones((C, L)),
+            # one eta per condition-segment, or per step under the per-step bound
+            "eta": np.ones((C, L) if self.kl_constraint == "total" else (C, L, T)),
             "prev": [[None] * L for _ in range(C)],
             "rng": np.random.default_rng(self.seed),
         }
@@ -475,6 +500,20 @@ class MDGPS(BaseAlgorithm):
         ctrl = self._state["controllers"][c][seg]
         return lambda t, x, o, eps: ctrl.act(t, x, noise=eps)
 
+    def _fit_actions(self, actions: np.ndarray) -> np.ndarray:
+        """Actions as the linearisation and the S-step fit them: clipped to the action space
+        where the sampler clips and ``fit_applied_actions`` is set, else unchanged.
+
+        On SuperBall-v0 (actions in [-1, 1]) the network's mean actions had left the action
+        space at 51-63 % of the samples (up to 13 in magnitude) by 148,500 steps.  Linearised
+        unclipped, the policy's gains feed back actions the environment never applies, and
+        the fitted closed loop Fx + Fu K grows by 1.13-1.30 per step, the model's cost-to-go
+        gradient with it; linearised on the clipped actions it is 0.995-1.04, like the
+        dynamics alone (0.94-1.00)."""
+        if self.clip_actions and self.fit_applied_actions:
+            return np.clip(actions, self.action_space.low, self.action_space.high)
+        return actions
+
     def _collect(self, callback: BaseCallback) -> list[list[list[SegmentRollout]]] | None:
         """Samples [condition][segment][sample] of this iteration, None if stopped."""
         state, env = self._state, self._sampling_env()
@@ -571,7 +610,9 @@ class MDGPS(BaseAlgorithm):
         stats: dict[str, float] = {}
         for (c, seg), d in data.items():
             N = len(d["X"])
-            pol_u = self.policy.mean_actions_numpy(d["O"].reshape(N * T, *d["O"].shape[2:]))
+            pol_u = self._fit_actions(
+                self.policy.mean_actions_numpy(d["O"].reshape(N * T, *d["O"].shape[2:]))
+            )
             pol_lin = linearize_policy(
                 d["X"][:, :T], pol_u.reshape(N, T, dU), var, self.policy_prior_strength
             )
@@ -583,14 +624,14 @@ class MDGPS(BaseAlgorithm):
             prev = state["prev"][c][seg]
             if prev is not None:
                 self._adjust_step(c, seg, prev, laplace, d)
-            kl_bound = self.base_kl_step * state["step_mult"][c, seg] * T
             ctrl, eta, kl = local_ops.c_step(
                 d["dynamics"],
                 d["cost"],
                 pol_lin,
-                kl_bound,
+                self.base_kl_step * state["step_mult"][c, seg],
                 state["eta"][c, seg],
                 discount=self.lqr_discount,
+                per_step=self.kl_constraint == "per_step",
             )
             state["eta"][c, seg] = eta
             state["controllers"][c][seg] = ctrl
@@ -604,7 +645,7 @@ class MDGPS(BaseAlgorithm):
             }
             tag = f"c{c}_s{seg}"
             stats[f"train/kl_{tag}"] = kl
-            stats[f"train/eta_{tag}"] = eta
+            stats[f"train/eta_{tag}"] = float(np.exp(np.mean(np.log(eta))))  # geometric
             stats[f"train/step_mult_{tag}"] = float(state["step_mult"][c, seg])
             stats[f"train/laplace_cost_{tag}"] = laplace
             stats[f"train/predicted_cost_{tag}"] = state["prev"][c][seg]["predicted"]
@@ -631,7 +672,8 @@ class MDGPS(BaseAlgorithm):
         for name in ("kl", "laplace_cost", "predicted_cost"):
             values = [v for key, v in stats.items() if key.startswith(f"train/{name}_c")]
             self.logger.record(f"train/{name}_mean", float(np.mean(values)))
-        self.logger.record("train/eta_mean", float(np.mean(self._state["eta"][:, :L])))
+        eta = self._state["eta"][:, :L]
+        self.logger.record("train/eta_mean", float(np.exp(np.mean(np.log(eta)))))
         self.logger.record("train/step_mult_mean", float(np.mean(self._state["step_mult"][:, :L])))
         self.logger.record("train/policy_loss", loss)
         self.logger.record("train/sampled_global_policy", int(self.uses_global_policy(k)))
@@ -670,6 +712,7 @@ class MDGPS(BaseAlgorithm):
             target = ctrl.mean_actions(X)
             if self.s_step_target == "policy_step" and "policy_lin" in d:
                 target = d["policy_actions"] + target - d["policy_lin"].mean_actions(X)
+            target = self._fit_actions(target)
             mu.append(target.reshape(N * T, -1))
             prec.append(
                 np.broadcast_to(ctrl.precision, (N, *ctrl.precision.shape)).reshape(

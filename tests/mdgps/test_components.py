@@ -92,6 +92,31 @@ def test_step_rule(predicted: float, actual: float, expected: float) -> None:
     assert next_step_mult(4.0, 1.0, 1.0, (0.01, 10.0)) == 10.0  # clipped to the bounds
 
 
+def test_overflowing_model_measures_nothing_and_keeps_the_step() -> None:
+    """A fitted closed loop that grows 10x per step overflows the Laplace estimate's forward
+    pass in 400 steps: the estimate is NaN instead of an error, and the step rule keeps the
+    multiplier where it was."""
+    from sb3_mdgps.local import LinearDynamics, LinearGaussianPolicy, QuadraticCost
+    from sb3_mdgps.mdgps.local_ops import expected_cost
+    from sb3_mdgps.mdgps.mdgps import next_step_mult
+
+    T = 400
+    dyn = LinearDynamics(
+        np.broadcast_to(np.array([[10.0, 1.0]]), (T, 1, 2)), np.zeros((T, 1)),
+        np.full((T, 1, 1), 1e-2), np.ones(1), np.eye(1),
+    )
+    cost = QuadraticCost(np.zeros((T, 2, 2)), np.broadcast_to([1.0, 0.0], (T, 2)), np.zeros(T))
+    policy = LinearGaussianPolicy.constant(T, 1, 1, 1.0)
+    assert np.isnan(expected_cost(policy, dyn, cost))
+    short = LinearDynamics(dyn.Fm[:5], dyn.fv[:5], dyn.cov[:5], np.ones(1), np.eye(1))
+    cost5 = QuadraticCost(cost.Cm[:5], cost.cv[:5], cost.cc[:5])
+    assert expected_cost(LinearGaussianPolicy.constant(5, 1, 1, 1.0), short, cost5) == (
+        pytest.approx(1 + 10 + 100 + 1000 + 10000)
+    )
+    for predicted, actual in ((np.nan, 1.0), (1.0, np.nan), (np.inf, 0.5)):
+        assert next_step_mult(3.0, predicted, actual, (0.01, 10.0)) == 3.0
+
+
 class _HalvingProjection(gym.Wrapper):
     """Applies half of each action and says so, as SuperBall's safe-action projection does."""
 
@@ -263,3 +288,34 @@ def test_policy_step_target_is_the_network_plus_the_c_step_change(monkeypatch) -
     model._s_step(data, as_lin)
     np.testing.assert_allclose(targets[-1], lin, atol=1e-9)
     assert np.abs(lin - own).mean() > 1e-4  # the linear fit misses the network
+
+
+@pytest.mark.parametrize("fit_applied", [False, True])
+def test_fit_applied_actions_clips_what_the_linearisation_and_s_step_fit(
+    fit_applied: bool, monkeypatch
+) -> None:
+    """A network whose mean actions leave the action space (bounded to 0.1; the sampler
+    clips): fit_applied_actions fits the linearisation to its actions clipped to the bounds
+    and clips the S-step's targets; without it both see actions the env never runs."""
+    import gymnasium as gym
+
+    import sb3_mdgps.mdgps.mdgps as mdgps_module
+    from sb3_mdgps import MDGPS
+
+    env = gym.make("PointMass-v0", max_action=0.1)
+    model = MDGPS(env, fit_applied_actions=fit_applied, **ONE_ITERATION, seed=5)
+    network = model.policy.mean_actions_numpy
+    model.policy.mean_actions_numpy = lambda obs: 100.0 * network(obs) + 1.0
+    data, ctrls = first_s_step_inputs(model)
+    targets = []
+    monkeypatch.setattr(mdgps_module, "train_global_policy",
+                        lambda policy, obs, target, *a, **k: targets.append(target) or 0.0)
+    model._s_step(data, ctrls)
+    own = np.concatenate([d["policy_actions"].ravel() for d in data.values()])
+    if fit_applied:
+        assert np.abs(own).max() <= 0.1 + 1e-7
+        assert np.mean(np.isclose(own, 0.1)) > 0.5  # clipped
+        assert np.abs(targets[-1]).max() <= 0.1 + 1e-7
+    else:
+        assert np.mean(np.abs(own) > 0.1) > 0.5  # mostly outside the bounds
+        assert np.abs(targets[-1]).max() > 0.1

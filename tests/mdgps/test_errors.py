@@ -97,6 +97,7 @@ def test_more_than_one_env_is_refused() -> None:
         ({"lqr_discount": 0.0}, "lqr_discount"),
         ({"lqr_discount": 1.1}, "lqr_discount"),
         ({"s_step_target": "linearisation"}, "s_step_target"),
+        ({"kl_constraint": "per_segment"}, "kl_constraint"),
         ({"min_policy_var": float("nan")}, "min_policy_var"),
     ],
 )
