@@ -7,11 +7,15 @@ Fx + Fu K of the linearised policy; where that loop grows (spectral radius > 1) 
 and with it the KL budget, piles up on the first steps of the segment, and eta must grow to
 keep the KL within the bound.  This script loads an MDGPS checkpoint (a zoo run's
 rl_model_*_steps.zip), samples one iteration with the global policy, and reports per
-condition-segment the median spectral radius of the fitted Fx and of Fx + Fu K, and for each
-discount of the backward pass (``MDGPS(lqr_discount=...)``), and for the per-step bound
-(``MDGPS(kl_constraint="per_step")``, key "per_step"), the eta the update needs (per step:
-its geometric mean) and its mean absolute action change at the sampled states in steps 0-9,
-10-29 and 30-49 of the segment.  Writes benchmarks/results/mdgps_cstep_profile.json (``--out``).
+condition-segment the median spectral radius of the fitted Fx and of Fx + Fu K (K from the
+network's actions as they are, and clipped to the action space as the env applies them; the
+share of actions out of bounds), and for each discount of the backward pass
+(``MDGPS(lqr_discount=...)``), for the per-step bound (``MDGPS(kl_constraint="per_step")``,
+key "per_step") and, undiscounted, for the policy linearised on the clipped actions (key
+"applied", ``MDGPS(fit_applied_actions=True)``) the eta the update needs (per step: its
+geometric mean) and its mean absolute action change at the sampled states in steps 0-9,
+10-29 and 30-49 of the segment.
+Writes benchmarks/results/mdgps_cstep_profile.json (``--out``).
 
     python benchmarks/mdgps_cstep_profile.py \
         --model logs/mdgps/SuperBall-v0_1/rl_model_148500_steps.zip [--label NAME]
@@ -55,23 +59,32 @@ def cstep_profile(model: MDGPS, discounts: list[float], per_step: bool) -> list[
     for (c, seg), d in sorted(data.items()):
         X = d["X"][:, :T]
         N = len(X)
+        # the network's own actions, unclipped (as the checkpoints before fit_applied_actions
+        # were trained)
         U = model.policy.mean_actions_numpy(d["O"].reshape(N * T, -1)).reshape(N, T, -1)
         lin = linearize_policy(X, U, var, model.policy_prior_strength)
         dyn = d["dynamics"]
+        low, high = model.action_space.low, model.action_space.high
+        lin_applied = linearize_policy(X, np.clip(U, low, high), var, model.policy_prior_strength)
         row = {
             "condition": c,
             "segment": seg,
             "radius_Fx": spectral_radius(dyn.Fx),
             "radius_closed_loop": spectral_radius(dyn.Fx + dyn.Fu @ lin.K),
+            # the same loop with the policy linearised on the actions the env applies
+            "radius_closed_loop_clipped": spectral_radius(dyn.Fx + dyn.Fu @ lin_applied.K),
+            "share_actions_out_of_bounds": float(np.mean((U < low) | (U > high))),
             "by_discount": {},
         }
         step_kl = model.base_kl_step  # at the step multiplier's floor
-        variants = [(str(g), g, False) for g in discounts] + per_step * [("per_step", 1.0, True)]
-        for key, gamma, by_step in variants:
+        variants = [(str(g), g, False, lin) for g in discounts]
+        variants += per_step * [("per_step", 1.0, True, lin)]
+        variants += [("applied", 1.0, False, lin_applied)]  # MDGPS(fit_applied_actions=True)
+        for key, gamma, by_step, ref in variants:
             ctrl, eta, kl = local_ops.c_step(
-                dyn, d["cost"], lin, step_kl, 1.0, discount=gamma, per_step=by_step
+                dyn, d["cost"], ref, step_kl, 1.0, discount=gamma, per_step=by_step
             )
-            du = np.abs(ctrl.mean_actions(X) - lin.mean_actions(X)).mean(axis=(0, 2))
+            du = np.abs(ctrl.mean_actions(X) - ref.mean_actions(X)).mean(axis=(0, 2))
             row["by_discount"][key] = {
                 "eta": float(np.exp(np.mean(np.log(eta)))),
                 "kl": kl,
@@ -101,7 +114,9 @@ def main() -> None:
         )
         print(
             f"c{r['condition']} s{r['segment']}: radius Fx {r['radius_Fx']:.3f}, "
-            f"closed loop {r['radius_closed_loop']:.3f} | {cells}"
+            f"closed loop {r['radius_closed_loop']:.3f} (clipped actions "
+            f"{r['radius_closed_loop_clipped']:.3f}, {r['share_actions_out_of_bounds']:.0%} out "
+            f"of bounds) | {cells}"
         )
     result = {"model": args.label or args.model, "iteration": model.iteration, "rows": rows}
     record_model_run(args.out, result)

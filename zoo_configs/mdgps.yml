@@ -25,14 +25,20 @@ SuperBall-v0:
   # 0.1 floor stalls six faces (benchmarks/results/mdgps_step_floor.json: -0.10 m vs 5.91 m)
   min_step_mult: 1.0
   max_step_mult: 10.0
-  # Two departures from the paper's code that stop the collapse after ~15 iterations (seeds 0
-  # and 1; seed 2 still declines after 76,500 steps)
+  # Two departures from the paper's code that stopped the collapse after ~15 iterations (seeds
+  # 0 and 1; seed 2 still declined after 76,500 steps)
   # (sb3_mdgps/mdgps/mdgps.py, POLICY_VAR_RULES and DEFAULT_POLICY_PRIOR_STRENGTH): the
   # policy's variance is set without the linearisation's residual, which the paper's rule
   # handed on every iteration (1.0 -> 2.4 by 148,500 steps), and the linearisation's prior
   # is weak, so it follows the network's own actions (miss 0.08 instead of 0.26).
   policy_var_rule: residual
   policy_prior_strength: 0.05
+  # A third: the linearisation and the S-step fit the actions clipped to [-1, 1], as the env
+  # applies them (MDGPS's default fit_applied_actions).  Fitted to the network's unclipped
+  # actions (outside the bounds at half the samples) the fitted closed loop grew 1.13-1.30x per
+  # step and the C-step spent its budget on each segment's first second; best models over
+  # three seeds roll 14.7 m on Table I's trials instead of 12.5 m (results/training/README.md).
+  fit_applied_actions: true
   noise_smoothing: 2.0
   policy_train_steps: 5000
   batch_size: 25

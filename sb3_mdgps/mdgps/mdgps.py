@@ -161,7 +161,7 @@ class MDGPS(BaseAlgorithm):
     :param clip_actions: clip sampled actions to the action space.
     :param fit_applied_actions: with ``clip_actions``, the policy's linearisation and the
         S-step's targets use actions clipped to the action space, the ones the environment
-        runs (:meth:`_fit_actions`); False fits the unclipped ones.
+        runs (default; :meth:`_fit_actions`); False fits the network's unclipped actions.
     :param policy_var_rule: the global policy's action variance after each S-step:
         ``"residual"`` (default: 1 / diag of the controllers' mean precision less what the
         policy's linearisation adds to the network's variance, so the variance does not
@@ -207,7 +207,7 @@ class MDGPS(BaseAlgorithm):
         dynamics_prior_kwargs: dict[str, Any] | None = None,
         dynamics_regularization: float = DEFAULT_DYNAMICS_REGULARIZATION,
         clip_actions: bool = True,
-        fit_applied_actions: bool = False,
+        fit_applied_actions: bool = True,
         policy_var_rule: str = "residual",
         min_policy_var: float = 0.0,
         lqr_discount: float = 1.0,
