@@ -36,8 +36,8 @@ SuperBall-v0:
   # A third: the linearisation and the S-step fit the actions clipped to [-1, 1], as the env
   # applies them (MDGPS's default fit_applied_actions).  Fitted to the network's unclipped
   # actions (outside the bounds at half the samples) the fitted closed loop grew 1.13-1.30x per
-  # step and the C-step spent its budget on each segment's first second; best models over
-  # three seeds roll 14.7 m on Table I's trials instead of 12.5 m (results/training/README.md).
+  # step and the C-step spent its budget on each segment's first second; best models of
+  # seeds 0-2 roll 14.7 m on Table I's trials instead of 12.5 m (results/training/README.md).
   fit_applied_actions: true
   noise_smoothing: 2.0
   policy_train_steps: 5000
