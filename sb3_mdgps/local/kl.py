@@ -85,6 +85,34 @@ def kl_penalty(reference: LinearGaussianPolicy) -> tuple[np.ndarray, np.ndarray]
     return PKLm, PKLv
 
 
+def reference_penalty(reference: LinearGaussianPolicy) -> KLTerm:
+    """The penalty −log π(u|x) of ``reference`` in the form :func:`backward_pass` takes."""
+    return KLTerm(reference.K, reference.k, reference.precision, *kl_penalty(reference))
+
+
+def _check_search(
+    dynamics: LinearDynamics,
+    cost: QuadraticCost,
+    reference: LinearGaussianPolicy,
+    kl_bound: float,
+    eta_min: float,
+    eta_max: float,
+    kl_tol: float,
+    max_passes: int,
+) -> None:
+    """The argument checks the two η searches share; a ValueError names the bad value."""
+    check_cost_fits(dynamics, cost)
+    check_policy_fits(dynamics, reference, "reference")
+    if not (math.isfinite(kl_bound) and kl_bound > 0):
+        raise ValueError(f"kl_bound must be a finite positive number, got {kl_bound}")
+    if not 0 < eta_min < eta_max or not math.isfinite(eta_max):
+        raise ValueError(f"need 0 < eta_min < eta_max < inf, got {eta_min}, {eta_max}")
+    if not 0 < kl_tol < 1:
+        raise ValueError(f"kl_tol must be in (0, 1), got {kl_tol}")
+    if max_passes < 2:
+        raise ValueError(f"max_passes must be >= 2, got {max_passes}")
+
+
 @dataclass(frozen=True)
 class KLConstrainedSolution:
     """Outcome of :func:`solve_kl_constrained`.
@@ -187,21 +215,11 @@ def solve_kl_constrained(
         does not converge, the best feasible (KL ≤ ε) solution found is returned with a
         RuntimeWarning.
     """
-    check_cost_fits(dynamics, cost)
-    check_policy_fits(dynamics, reference, "reference")
-    if not (math.isfinite(kl_bound) and kl_bound > 0):
-        raise ValueError(f"kl_bound must be a finite positive number, got {kl_bound}")
-    if not 0 < eta_min < eta_max or not math.isfinite(eta_max):
-        raise ValueError(f"need 0 < eta_min < eta_max < inf, got {eta_min}, {eta_max}")
+    _check_search(dynamics, cost, reference, kl_bound, eta_min, eta_max, kl_tol, max_passes)
     if not eta0 > 0:
         raise ValueError(f"eta0 must be > 0, got {eta0}")
-    if not 0 < kl_tol < 1:
-        raise ValueError(f"kl_tol must be in (0, 1), got {kl_tol}")
-    if max_passes < 2:
-        raise ValueError(f"max_passes must be >= 2, got {max_passes}")
 
-    PKLm, PKLv = kl_penalty(reference)
-    term = KLTerm(reference.K, reference.k, reference.precision, PKLm, PKLv)
+    term = reference_penalty(reference)
     Cm, cv = cost.Cm, cost.cv
     s_min, s_max = math.log(eta_min), math.log(eta_max)
     log_bound = math.log(kl_bound)
@@ -352,23 +370,13 @@ def solve_kl_constrained_per_step(
         Out of passes, the solution found that exceeds ε least (and then leaves the least
         of it unused) is returned with status "max_passes" and a RuntimeWarning.
     """
-    check_cost_fits(dynamics, cost)
-    check_policy_fits(dynamics, reference, "reference")
-    if not (math.isfinite(kl_bound) and kl_bound > 0):
-        raise ValueError(f"kl_bound must be a finite positive number, got {kl_bound}")
-    if not 0 < eta_min < eta_max or not math.isfinite(eta_max):
-        raise ValueError(f"need 0 < eta_min < eta_max < inf, got {eta_min}, {eta_max}")
+    _check_search(dynamics, cost, reference, kl_bound, eta_min, eta_max, kl_tol, max_passes)
     T = dynamics.T
     eta0 = np.broadcast_to(np.asarray(eta0, dtype=np.float64), (T,))
     if not np.all(eta0 > 0):
         raise ValueError(f"eta0 must be > 0, got {eta0}")
-    if not 0 < kl_tol < 1:
-        raise ValueError(f"kl_tol must be in (0, 1), got {kl_tol}")
-    if max_passes < 2:
-        raise ValueError(f"max_passes must be >= 2, got {max_passes}")
 
-    PKLm, PKLv = kl_penalty(reference)
-    term = KLTerm(reference.K, reference.k, reference.precision, PKLm, PKLv)
+    term = reference_penalty(reference)
     s_min, s_max = math.log(eta_min), math.log(eta_max)
     s = np.clip(np.log(eta0), s_min, s_max)
     rate = np.full(T, 0.5)  # exact where KL_t ∝ η_t⁻²

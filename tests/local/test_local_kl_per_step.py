@@ -9,16 +9,15 @@ import pytest
 from local_systems import random_cost, random_dynamics, random_spd, unstable_loop_linear_cost
 
 from sb3_mdgps.local import (
-    KLTerm,
     LinearGaussianPolicy,
     QuadraticCost,
     backward_pass,
     forward_pass,
-    kl_penalty,
     policy_kl,
     solve_kl_constrained,
     solve_kl_constrained_per_step,
 )
+from sb3_mdgps.local.kl import reference_penalty
 
 T, DX, DU = 20, 5, 2
 
@@ -30,8 +29,11 @@ def random_policy(rng: np.random.Generator) -> LinearGaussianPolicy:
     )
 
 
-def penalty(reference: LinearGaussianPolicy) -> KLTerm:
-    return KLTerm(reference.K, reference.k, reference.precision, *kl_penalty(reference))
+def random_problem(seed: int, radius: float = 1.0):
+    """(dynamics with state matrices of spectral radius ``radius``, convex cost, reference)."""
+    rng = np.random.default_rng(seed)
+    dyn = random_dynamics(rng, T, DX, DU, radius)
+    return dyn, random_cost(rng, T, DX, DU), random_policy(rng)
 
 
 def step_kl(dyn, reference, policy) -> np.ndarray:
@@ -44,10 +46,8 @@ def expected_cost(dyn, cost, pol) -> float:
 
 def test_constant_eta_is_the_scaled_cost() -> None:
     """η_t = η at every step is the total-bound problem's pass on the cost divided by η."""
-    rng = np.random.default_rng(0)
-    dyn = random_dynamics(rng, T, DX, DU, 1.1)
-    cost = random_cost(rng, T, DX, DU)
-    term = penalty(random_policy(rng))
+    dyn, cost, reference = random_problem(0, 1.1)
+    term = reference_penalty(reference)
     for eta in (0.3, 7.0):
         scaled = backward_pass(dyn.Fm, dyn.fv, cost.Cm / eta, cost.cv / eta, term)
         per_step = backward_pass(dyn.Fm, dyn.fv, cost.Cm, cost.cv, term, eta=np.full(T, eta))
@@ -106,10 +106,7 @@ def test_every_step_gets_its_share_on_an_unstable_closed_loop() -> None:
 def test_coupled_quadratic_cost_meets_every_bound_and_lowers_the_cost(seed: int) -> None:
     """A convex quadratic cost couples the steps (the gains change too); the damped
     fixed-point search still meets every step's bound, and a looser bound costs less."""
-    rng = np.random.default_rng(seed)
-    dyn = random_dynamics(rng, T, DX, DU, 1.05)
-    cost = random_cost(rng, T, DX, DU)
-    reference = random_policy(rng)
+    dyn, cost, reference = random_problem(seed, 1.05)
     costs = []
     for eps in (0.01, 0.1, 1.0):
         sol = solve_kl_constrained_per_step(dyn, cost, reference, eps)
@@ -142,10 +139,7 @@ def test_concave_cost_raises_eta_instead_of_crashing(bound: float) -> None:
 
 
 def test_out_of_passes_warns_and_returns_the_closest_solution() -> None:
-    rng = np.random.default_rng(9)
-    dyn = random_dynamics(rng, T, DX, DU, 1.0)
-    cost = random_cost(rng, T, DX, DU)
-    reference = random_policy(rng)
+    dyn, cost, reference = random_problem(9)
     with pytest.warns(RuntimeWarning, match="after 2 passes"):
         sol = solve_kl_constrained_per_step(
             dyn, cost, reference, 0.2, eta0=1e-4, kl_tol=1e-9, max_passes=2
@@ -155,17 +149,14 @@ def test_out_of_passes_warns_and_returns_the_closest_solution() -> None:
 
 
 def test_bad_input_is_named() -> None:
-    rng = np.random.default_rng(10)
-    dyn = random_dynamics(rng, T, DX, DU, 1.0)
-    cost = random_cost(rng, T, DX, DU)
-    reference = random_policy(rng)
+    dyn, cost, reference = random_problem(10)
     with pytest.raises(ValueError, match="kl_bound"):
         solve_kl_constrained_per_step(dyn, cost, reference, 0.0)
     with pytest.raises(ValueError, match="eta0"):
         solve_kl_constrained_per_step(dyn, cost, reference, 1.0, eta0=-np.ones(T))
     with pytest.raises(ValueError, match="max_passes"):
         solve_kl_constrained_per_step(dyn, cost, reference, 1.0, max_passes=1)
-    term = penalty(reference)
+    term = reference_penalty(reference)
     with pytest.raises(ValueError, match="eta must be 20 finite values"):
         backward_pass(dyn.Fm, dyn.fv, cost.Cm, cost.cv, term, eta=np.ones(T - 1))
     with pytest.raises(ValueError, match="eta must be 20 finite values"):
