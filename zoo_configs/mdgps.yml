@@ -39,6 +39,11 @@ SuperBall-v0:
   # step and the C-step spent its budget on each segment's first second; best models of
   # seeds 0-2 roll 14.7 m on Table I's trials instead of 12.5 m (results/training/README.md).
   fit_applied_actions: true
+  # A fourth: each S-step decays its learning rate linearly to 0 (MDGPS's default
+  # policy_lr_decay).  At the paper's constant 1e-3 with batches of 25 the network handed on is
+  # the last noisy minibatch step's, and seed 0's 60-s distance swung between 5 and 14 m from
+  # one iteration to the next; decayed, its best model rolls 16.6 m on Table I's trials.
+  policy_lr_decay: true
   noise_smoothing: 2.0
   policy_train_steps: 5000
   batch_size: 25

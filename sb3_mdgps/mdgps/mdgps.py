@@ -151,6 +151,11 @@ class MDGPS(BaseAlgorithm):
     :param policy_train_steps: S-step minibatch steps per iteration.
     :param batch_size: S-step minibatch size.
     :param learning_rate: S-step learning rate (Adam).
+    :param policy_lr_decay: decay the learning rate linearly to 0 over each S-step's
+        minibatch steps (the paper's code keeps it constant, ``False``), so the network an
+        S-step hands on is not the last noisy minibatch step's: on SuperBall-v0 the 60-s
+        distance of a constant-rate run swung between 5 and 14 m from one iteration to the
+        next (results/training/README.md).
     :param policy_prior_strength: prior strength of the policy linearisation
         (:data:`DEFAULT_POLICY_PRIOR_STRENGTH`).
     :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior
@@ -203,6 +208,7 @@ class MDGPS(BaseAlgorithm):
         policy_train_steps: int = 5000,
         batch_size: int = 25,
         learning_rate: float | Schedule = 1e-3,
+        policy_lr_decay: bool = True,
         policy_prior_strength: float = DEFAULT_POLICY_PRIOR_STRENGTH,
         dynamics_prior_kwargs: dict[str, Any] | None = None,
         dynamics_regularization: float = DEFAULT_DYNAMICS_REGULARIZATION,
@@ -309,6 +315,7 @@ class MDGPS(BaseAlgorithm):
         self.noise_smoothing = float(noise_smoothing)
         self.policy_train_steps = int(policy_train_steps)
         self.batch_size = int(batch_size)
+        self.policy_lr_decay = bool(policy_lr_decay)
         self.policy_prior_strength = float(policy_prior_strength)
         self.dynamics_prior_kwargs = {**DEFAULT_DYNAMICS_PRIOR, **(dynamics_prior_kwargs or {})}
         self.dynamics_regularization = float(dynamics_regularization)
@@ -735,4 +742,5 @@ class MDGPS(BaseAlgorithm):
             self._state["rng"],
             residual_var=residual,
             min_var=self.min_policy_var,
+            lr_decay=self.policy_lr_decay,
         )

@@ -48,6 +48,7 @@ def train_global_policy(
     rng: np.random.Generator,
     residual_var: np.ndarray | None = None,
     min_var: float = 0.0,
+    lr_decay: bool = False,
 ) -> float:
     """Run ``n_steps`` minibatch steps of the policy's optimiser; return the full-data loss.
 
@@ -59,6 +60,9 @@ def train_global_policy(
     :param residual_var: (dU,) action variance the policy's linearisation adds on top of the
         network's own (see :func:`policy_action_var`); None: the paper's rule.
     :param min_var: floor of the policy's action variance (see :func:`policy_action_var`).
+    :param lr_decay: scale the optimiser's learning rate linearly from its value down to 0
+        over the ``n_steps`` (restored afterwards), which damps the minibatch noise of the
+        network handed on.
     """
     M = len(obs)
     if not (len(target) == len(precision) == len(weights) == M) or M == 0:
@@ -76,12 +80,18 @@ def train_global_policy(
     w = th.as_tensor(normalise_weights(weights), dtype=th.float32, device=dev)
     policy.set_training_mode(True)
     batch = min(batch_size, M)
-    for _ in range(n_steps):
+    base_lr = [group["lr"] for group in policy.optimizer.param_groups]
+    for i in range(n_steps):
+        if lr_decay:
+            for group, lr in zip(policy.optimizer.param_groups, base_lr, strict=True):
+                group["lr"] = lr * (1.0 - i / n_steps)
         idx = th.as_tensor(rng.choice(M, size=batch, replace=False), device=dev)
         loss = precision_loss(policy.mean_actions(o[idx]), mu[idx], lam[idx], w[idx])
         policy.optimizer.zero_grad()
         loss.backward()
         policy.optimizer.step()
+    for group, lr in zip(policy.optimizer.param_groups, base_lr, strict=True):
+        group["lr"] = lr
     policy.set_training_mode(False)
     with th.no_grad():
         full = precision_loss(policy.mean_actions(o), mu, lam, w)

@@ -75,6 +75,27 @@ def test_s_step_fits_precise_targets_first_and_freezes_normaliser() -> None:
     th.testing.assert_close(policy.obs_mean, mean_before)  # frozen after the first S-step
 
 
+def test_s_step_lr_decay_damps_minibatch_noise_and_restores_the_rate() -> None:
+    """Regressing noisy targets with small batches, a constant learning rate leaves the
+    network at the last minibatch's whim; decayed to 0 over the steps it ends nearer the
+    noiseless function the data average to.  The optimiser's rate comes back unchanged."""
+    env = gym.make("PointMass-v0")
+    rng = np.random.default_rng(3)
+    obs = rng.normal(size=(2000, 4)).astype(np.float32)
+    clean = obs[:, :2] * 0.8 - obs[:, 2:] * 0.3
+    target = clean + rng.normal(scale=0.5, size=clean.shape)
+    prec = np.broadcast_to(np.eye(2), (2000, 2, 2))
+    errors = {}
+    for decay in (False, True):
+        th.manual_seed(0)
+        policy = MDGPSPolicy(env.observation_space, env.action_space, lambda _: 1e-2)
+        train_global_policy(policy, obs, target, prec, np.ones(2000), 1500, 8,
+                            np.random.default_rng(1), lr_decay=decay)
+        errors[decay] = np.sqrt(np.mean((policy.mean_actions_numpy(obs) - clean) ** 2))
+        assert policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-2)
+    assert errors[True] < 0.7 * errors[False]
+
+
 @pytest.mark.parametrize(
     ("predicted", "actual", "expected"),
     [
