@@ -1,0 +1,19 @@
+algo: mdgps
+conf: null
+device: cpu
+env: SuperBall-v0
+env_kwargs: {}
+eval_freq: 9000
+eval_scenario: null
+eval_seconds: 60.0
+eval_seed: 0
+eval_trials: 5
+hyperparams:
+  policy_lr_decay: true
+log_folder: logs
+n_timesteps: null
+save_freq: 45000
+seed: 1
+variant: null
+vec_env: dummy
+verbose: 1
