@@ -93,7 +93,8 @@ def _plot_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("results/benchmark"),
                    help="benchmark folder (its benchmark.json lists the runs) and output folder")
     p.add_argument("--runs", nargs="+", default=None, metavar="ALGO:RUN_DIR",
-                   help="plot these run folders instead of the benchmark's")
+                   help="plot these run folders instead of the benchmark's; a name given "
+                   "more than once pools its runs as seeds (mean +- std)")
     p.add_argument("--reference", type=float, default=None, help="reference distance (m)")
     p.add_argument("--seconds", type=float, default=None, help="seconds per evaluation trial")
 
@@ -212,7 +213,8 @@ def _plot(args: argparse.Namespace) -> int:
     runs = None
     if args.runs:
         runs = {}
-        for algo, run_dir in _pairs(args.runs, "--runs").items():
+        for item in args.runs:  # not _pairs: a repeated name is more seeds, not an override
+            algo, run_dir = _pairs([item], "--runs").popitem()
             runs.setdefault(algo, []).append(run_dir)
     summarize(args.out, runs, args.reference, args.seconds)
     print(f"wrote {args.out / 'learning_curves.png'}, summary.md, summary.json")

@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only; no display needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from sb3_mdgps.zoo.curves import AlgoSummary, on_grid  # noqa: E402
 
@@ -44,6 +45,8 @@ def plot_learning_curves(
         if ref is not None:
             ax.axhline(ref, color="k", ls="--", lw=1, label="hand-engineered gait")
         ax.grid(True, alpha=0.3)
+    # "150k", not "150000": six-digit step counts run into each other on the axis
+    axes[0].xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:g}k" if v else "0"))
     axes[0].set_xlabel("env steps (0.1 s each)")
     axes[1].set_xlabel("training wall time (s, evaluations excluded)")
     axes[0].set_ylabel(f"distance in {seconds:g} s (m)")

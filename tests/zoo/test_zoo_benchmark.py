@@ -137,6 +137,24 @@ def test_benchmark_runs_every_algo_and_seed_and_writes_curves(tmp_path, conf_dir
     assert all(a["steps_to_reference"] == [0, 0] for a in again["algos"])
 
 
+def test_plot_pools_runs_given_under_one_name_as_seeds(tmp_path, capsys):
+    from sb3_mdgps.zoo.callbacks import save_evaluations
+
+    for name, level in (("a0", 1.0), ("a1", 3.0), ("b0", 5.0)):
+        (tmp_path / name).mkdir()
+        save_evaluations(tmp_path / name / "evaluations.npz", {
+            "timesteps": np.array([0, 10]), "results": np.array([[0.0, 0.0], [level, level]]),
+            "ep_lengths": np.full((2, 2), 600), "walltime": np.array([0.0, 5.0]),
+            "max_tension": np.zeros((2, 2)),
+        })
+    out = tmp_path / "plot"
+    assert main(["plot", "--out", str(out), "--reference", "2", "--runs",
+                 f"a:{tmp_path / 'a0'}", f"a:{tmp_path / 'a1'}", f"b:{tmp_path / 'b0'}"]) == 0
+    by_algo = {a["algo"]: a for a in json.loads((out / "summary.json").read_text())["algos"]}
+    assert len(by_algo["a"]["env_steps"]) == 2 and len(by_algo["b"]["env_steps"]) == 1
+    assert "| a | 2 |" in (out / "summary.md").read_text()
+
+
 def test_bad_benchmark_settings_fail_before_training(tmp_path, conf_dir):
     spec = BenchmarkSpec(algos=("ppo", "ddpg"), budget=16, seeds=(0,), conf_dir=str(conf_dir))
     with pytest.raises(ValueError, match="unknown algo 'ddpg'"):
