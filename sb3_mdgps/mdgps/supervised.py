@@ -116,8 +116,10 @@ def policy_action_var(
     It ratchets down instead: the KL-constrained LQR makes each controller a little more
     certain than the linearised policy it is held to, so the residual rule shrinks the
     variance every iteration (SuperBall-v0: 0.7 at 148,500 steps, 1e-5 at 292,500), the
-    samples stop exploring and the dynamics fit loses its handle on the actions.
-    ``min_var`` > 0 is an absolute floor under either rule.
+    samples stop exploring and the dynamics fit loses its handle on the actions.  (That was
+    an earlier configuration; with today's defaults, the clipped linearisation among them,
+    it stays at 0.99 through 292,500 steps.)  ``min_var`` > 0 is an absolute floor under
+    either rule.
     """
     if not min_var >= 0.0:
         raise ValueError(f"min_var must be >= 0, got {min_var!r}")
