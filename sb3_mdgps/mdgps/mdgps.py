@@ -100,6 +100,12 @@ DEFAULT_DYNAMICS_PRIOR: dict[str, Any] = {
 }
 
 
+def _geometric_mean(values: np.ndarray) -> float:
+    """How η is logged: per-step multipliers span decades, so their arithmetic mean would
+    be the largest one's."""
+    return float(np.exp(np.mean(np.log(values))))
+
+
 def next_step_mult(
     step_mult: float, predicted: float, actual: float, bounds: tuple[float, float]
 ) -> float:
@@ -652,7 +658,7 @@ class MDGPS(BaseAlgorithm):
             }
             tag = f"c{c}_s{seg}"
             stats[f"train/kl_{tag}"] = kl
-            stats[f"train/eta_{tag}"] = float(np.exp(np.mean(np.log(eta))))  # geometric
+            stats[f"train/eta_{tag}"] = _geometric_mean(eta)
             stats[f"train/step_mult_{tag}"] = float(state["step_mult"][c, seg])
             stats[f"train/laplace_cost_{tag}"] = laplace
             stats[f"train/predicted_cost_{tag}"] = state["prev"][c][seg]["predicted"]
@@ -680,7 +686,7 @@ class MDGPS(BaseAlgorithm):
             values = [v for key, v in stats.items() if key.startswith(f"train/{name}_c")]
             self.logger.record(f"train/{name}_mean", float(np.mean(values)))
         eta = self._state["eta"][:, :L]
-        self.logger.record("train/eta_mean", float(np.exp(np.mean(np.log(eta)))))
+        self.logger.record("train/eta_mean", _geometric_mean(eta))
         self.logger.record("train/step_mult_mean", float(np.mean(self._state["step_mult"][:, :L])))
         self.logger.record("train/policy_loss", loss)
         self.logger.record("train/sampled_global_policy", int(self.uses_global_policy(k)))

@@ -129,14 +129,15 @@ def _hyperparams(items: list[str] | None) -> dict:
     return raw
 
 
+def _pair(item: str, option: str) -> tuple[str, str]:
+    key, sep, value = item.partition(":")
+    if not sep or not key or not value:
+        raise ConfigError(f"{option} expects NAME:VALUE, got {item!r}")
+    return key, value
+
+
 def _pairs(items: list[str] | None, option: str) -> dict[str, str]:
-    out = {}
-    for item in items or []:
-        key, sep, value = item.partition(":")
-        if not sep or not key or not value:
-            raise ConfigError(f"{option} expects NAME:VALUE, got {item!r}")
-        out[key] = value
-    return out
+    return dict(_pair(item, option) for item in items or [])
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -214,7 +215,7 @@ def _plot(args: argparse.Namespace) -> int:
     if args.runs:
         runs = {}
         for item in args.runs:  # not _pairs: a repeated name is more seeds, not an override
-            algo, run_dir = _pairs([item], "--runs").popitem()
+            algo, run_dir = _pair(item, "--runs")
             runs.setdefault(algo, []).append(run_dir)
     summarize(args.out, runs, args.reference, args.seconds)
     print(f"wrote {args.out / 'learning_curves.png'}, summary.md, summary.json")
