@@ -1,36 +1,26 @@
-"""SUPERball's 24 cables as one vectorised network: rod kinematics, the cable law, wrenches.
+"""SUPERball's 24 cables as one vectorised network: anchor kinematics, the cable law, wrenches.
 
 Pure numpy, no PyBullet: :class:`~envs.superball.robot.SuperBallRobot` reads the rod states,
-this module turns them into one force and one torque per rod.
+this module turns them into one force and one torque per rod.  It is the readable reference
+that the compiled kernel (:mod:`envs.superball.kernel`) is held to.
 
-Kinematics (rod ``r`` with centre ``p_r``, unit axis ``a_r`` from its end 0 to its end 1, half
-length ``h``): node = ``p_r + s h a_r`` with ``s = -1`` (end 0) or ``+1`` (end 1), node
-velocity = ``v_r + s h (w_r x a_r)``.  Both are linear in the stacked rows ``[p_r; h a_r]``
-and ``[v_r; h w_r x a_r]``, so one matrix product gives every cable vector and its rate.
+Kinematics (rod ``r`` with centre ``p_r``, rotation ``R_r``, velocity ``v_r``, angular velocity
+``w_r``): a cable end anchored at ``b`` in its rod's body frame sits at ``p_r + o`` with
+``o = R_r b`` and moves at ``v_r + w_r x o``.  The anchors lie on the rod's surface, as NTRT
+places them (:func:`envs.superball.geometry.anchor_offsets`), so a taut cable also twists its
+rods about their own axes, and that torque holds each rod's spin.  The nodes (rod ends on the
+axis, ``p_r +- h a_r``) are what the state and the sensors read.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.lapack import dposv as _dposv
 
 from envs.superball import geometry as g
 from envs.superball.params import SuperBallParams
 
-# Levi-Civita tensor flattened so that cross(u, v) = (u[:, :, None] * v[:, None, :]) @ _EPS.
-_EPS = np.zeros((9, 3))
-for _i, _j, _k, _s in [(0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1), (1, 0, 2, -1), (2, 1, 0, -1),
-                       (0, 2, 1, -1)]:
-    _EPS[3 * _i + _j, _k] = _s
-# z axis of a unit quaternion (x, y, z, w) as the quadratic form q q^T @ _QZ:
-# (2(xz + wy), 2(yz - wx), 1 - 2(x^2 + y^2)), where 1 = x^2 + y^2 + z^2 + w^2.
-_QZ = np.zeros((16, 3))
-for (_a, _b), _col, _s in [((0, 2), 0, 2), ((3, 1), 0, 2), ((1, 2), 1, 2), ((3, 0), 1, -2),
-                           ((0, 0), 2, -1), ((1, 1), 2, -1), ((2, 2), 2, 1), ((3, 3), 2, 1)]:
-    _QZ[4 * _a + _b, _col] += _s
-
-#: Columns of a rod-state row (see :meth:`CableNetwork.stacked`): position, linear velocity,
-#: quaternion (x, y, z, w), angular velocity.
+#: Columns of a rod-state row: position, linear velocity, quaternion (x, y, z, w), angular
+#: velocity.
 POS, LIN, QUAT, ANG = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
 
 
@@ -55,23 +45,26 @@ def cable_tension(
 def motor_step(
     rest: np.ndarray,
     target: np.ndarray,
-    tension: np.ndarray,
+    length: np.ndarray,
+    stiffness: float,
     cable_speed: float,
     tension_cap: float,
     spool_length_per_rad: float,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The motor law for one physics step (reference: NTRT's motor model), vectorised over
-    the 12 motors: new actuated rest lengths (m) and motor velocities (rad/s).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The motor law for one physics step (NTRT's ``tgBasicActuator::moveMotors``), vectorised
+    over the 12 motors: new actuated rest lengths (m), motor velocities (rad/s) and targets (m).
 
-    Each rest length moves towards its target at ``cable_speed``; a motor does not reel in
-    (shorten its cable) while that cable's tension exceeds ``tension_cap``.  The spool model
-    ``L0 = L0(0) - spool theta`` turns the rest-length change into a motor velocity.
+    First the tension cap: where the target would carry more than ``tension_cap`` at the
+    cable's present length, ``k (L - target) > cap``, the target is lowered to
+    ``L - cap / k`` (and stays lowered until the next command), so an over-tensioned cable
+    pays out.  Then each rest length moves towards its target at ``cable_speed``; the spool
+    model ``L0 = L0(0) - spool theta`` turns the change into a motor velocity.
     """
+    target = np.maximum(target, length - tension_cap / stiffness)
     step = cable_speed * dt
     delta = np.minimum(np.maximum(target - rest, -step), step)
-    delta[(delta < 0.0) & (tension > tension_cap)] = 0.0
-    return rest + delta, delta * (-1.0 / (spool_length_per_rad * dt))
+    return rest + delta, delta * (-1.0 / (spool_length_per_rad * dt)), target
 
 
 def rod_inertia(params: SuperBallParams) -> tuple[float, float]:
@@ -81,107 +74,104 @@ def rod_inertia(params: SuperBallParams) -> tuple[float, float]:
 
 
 class CableNetwork:
-    """The constant matrices of the cable network of one robot, and the math of one step."""
+    """The constant geometry of one robot's cable network, and the math of one step."""
 
     def __init__(self, params: SuperBallParams) -> None:
-        self.half_length = h = 0.5 * params.rod_length
+        self.half_length = 0.5 * params.rod_length
         self.mass = params.rod_mass
         self.inertia_t, self.inertia_a = rod_inertia(params)
         node_rod, node_end = g.node_to_rod()
-        node_sign = 2.0 * node_end - 1.0  # end 0 -> -1, end 1 -> +1
-
-        # node = N @ [p; h a]   (12 x 12);  cable vector = G @ [p; h a]   (24 x 12)
-        self.N = np.zeros((g.N_NODES, 2 * g.N_RODS))
-        self.N[np.arange(g.N_NODES), node_rod] = 1.0
-        self.N[np.arange(g.N_NODES), g.N_RODS + node_rod] = node_sign
-        incidence = np.zeros((g.N_CABLES, g.N_NODES))
-        incidence[np.arange(g.N_CABLES), g.CABLES[:, 1]] = 1.0
-        incidence[np.arange(g.N_CABLES), g.CABLES[:, 0]] = -1.0
-        self.G = incidence @ self.N
-        # Cable c pulls its first node towards its second with T n and the second back with
-        # -T n, so the generalised force on the rows [p; h a] is -G^T (T n).
-        self._neg_GT = -self.G.T.copy()
+        self._node_rod = node_rod
+        self._node_sign = 2.0 * node_end - 1.0  # end 0 -> -1, end 1 -> +1
+        #: rod of each cable end (24, 2) and the ends' anchors in the rod frames (24, 2, 3)
+        self.end_rod = node_rod[g.CABLES]
+        self.offsets = g.anchor_offsets(params.rod_length, params.rod_radius)
         self.stiffness = np.repeat([params.actuated_stiffness, params.passive_stiffness],
                                    [g.N_ACTUATED, g.N_PASSIVE])
         self.damping = np.full(g.N_CABLES, params.cable_damping)
         self.spin_damping = params.rod_spin_damping
-        self._qz_h = _QZ * h
-
-        # Implicit damping (see step_tensions): cable-rod incidences with sign sigma = -1 at a
-        # cable's first end and +1 at its second, and sigma * s (s = the end's side of the rod).
-        b_sig = np.zeros((g.N_CABLES, g.N_RODS))
-        b_sig_s = np.zeros((g.N_CABLES, g.N_RODS))
-        for c, (first, second) in enumerate(g.CABLES):
-            for node, sigma in ((first, -1.0), (second, 1.0)):
-                b_sig[c, node_rod[node]] = sigma
-                b_sig_s[c, node_rod[node]] = sigma * node_sign[node]
-        self._w1 = (b_sig @ b_sig.T) / self.mass + (h**2 / self.inertia_t) * (b_sig_s @ b_sig_s.T)
-        self._b_sig_s = b_sig_s / np.sqrt(self.inertia_t)
-        self._undamped = params.cable_damping == 0.0
-        self._inv_damping = np.diag(1.0 / np.maximum(self.damping, 1e-300))
 
     # ------------------------------------------------------------------ kinematics
-    def stacked(self, rods: np.ndarray) -> np.ndarray:
-        """From rod rows (6, 13) (columns POS, LIN, QUAT, ANG): the rows [p_r, v_r] (6) over
-        the rows [h a_r, h w_r x a_r] (6), a (12, 6) array."""
-        q = rods[:, QUAT]
-        ha = (q[:, :, None] * q[:, None, :]).reshape(g.N_RODS, 16) @ self._qz_h
-        hwa = (rods[:, ANG, None] * ha[:, None, :]).reshape(g.N_RODS, 9) @ _EPS
-        return np.concatenate((rods[:, :6], np.concatenate((ha, hwa), axis=1)))
+    @staticmethod
+    def rotations(rods: np.ndarray) -> np.ndarray:
+        """Rotation matrices (6, 3, 3) of the rod rows (6, 13)."""
+        return g.quaternion_matrices(rods[:, QUAT])
 
-    def nodes(self, stacked: np.ndarray) -> np.ndarray:
-        """Node positions and velocities (12, 6) from :meth:`stacked`."""
-        return self.N @ stacked
+    def nodes(self, rods: np.ndarray) -> np.ndarray:
+        """Node (rod end, on the axis) positions and velocities (12, 6)."""
+        ha = self.half_length * self.rotations(rods)[:, :, 2]
+        s = self._node_sign[:, None]
+        r = self._node_rod
+        pos = rods[r, POS] + s * ha[r]
+        vel = rods[r, LIN] + s * np.cross(rods[r, ANG], ha[r])
+        return np.concatenate([pos, vel], axis=1)
 
-    def cables(self, stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Cable vectors d (24, 3) (first node to second), lengths L (24,), rates dL/dt (24,)."""
-        dd = self.G @ stacked
-        d = dd[:, :3]
-        dots = (dd.reshape(g.N_CABLES, 2, 3) * d[:, None, :]).sum(axis=2)  # d.d, d.d'
-        length = np.sqrt(dots[:, 0])
-        return d, length, dots[:, 1] / length
+    def anchors(self, rods: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World offsets ``o = R b`` of the anchors from their rod centres (24, 2, 3), and the
+        anchors' positions and velocities (24, 2, 3)."""
+        rot = self.rotations(rods)[self.end_rod]  # (24, 2, 3, 3)
+        o = np.einsum("ckij,ckj->cki", rot, self.offsets)
+        rows = rods[self.end_rod]  # (24, 2, 13)
+        return o, rows[..., POS] + o, rows[..., LIN] + np.cross(rows[..., ANG], o)
+
+    def cables(self, rods: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cable vectors d (24, 3) (first anchor to second), lengths L (24,), rates dL/dt."""
+        _, pos, vel = self.anchors(rods)
+        d = pos[:, 1] - pos[:, 0]
+        length = np.linalg.norm(d, axis=1)
+        rate = (d * (vel[:, 1] - vel[:, 0])).sum(axis=1) / length
+        return d, length, rate
+
+    def jacobian(self, rods: np.ndarray) -> np.ndarray:
+        """dL/dt as a linear map of the rods' velocities: J (24, 36), columns per rod
+        ``[v_r (3), w_r (3)]``; ``dL/dt = n . (v_1 - v_0)`` at the anchors, and an anchor at
+        ``o`` moves at ``v + w x o``, so rod ``r`` gets ``+-[n, o x n]``."""
+        o, pos, _ = self.anchors(rods)
+        d = pos[:, 1] - pos[:, 0]
+        n = d / np.linalg.norm(d, axis=1, keepdims=True)
+        jac = np.zeros((g.N_CABLES, 6 * g.N_RODS))
+        for c in range(g.N_CABLES):
+            for k, sign in ((0, -1.0), (1, 1.0)):
+                r = self.end_rod[c, k]
+                jac[c, 6 * r : 6 * r + 3] += sign * n[c]
+                jac[c, 6 * r + 3 : 6 * r + 6] += sign * np.cross(o[c, k], n[c])
+        return jac
+
+    def inverse_mass(self, rods: np.ndarray) -> np.ndarray:
+        """The rods' inverse mass matrix (36, 36): 1/m and the world-frame inverse inertia
+        ``R diag(1/I_t, 1/I_t, 1/I_a) R^T`` per rod."""
+        rot = self.rotations(rods)
+        minv = np.zeros((6 * g.N_RODS, 6 * g.N_RODS))
+        body = np.diag([1 / self.inertia_t, 1 / self.inertia_t, 1 / self.inertia_a])
+        for r in range(g.N_RODS):
+            minv[6 * r : 6 * r + 3, 6 * r : 6 * r + 3] = np.eye(3) / self.mass
+            minv[6 * r + 3 : 6 * r + 6, 6 * r + 3 : 6 * r + 6] = rot[r] @ body @ rot[r].T
+        return minv
 
     # ------------------------------------------------------------------ one physics step
-    def step_tensions(
-        self,
-        ha: np.ndarray,
-        n: np.ndarray,
-        length: np.ndarray,
-        rate: np.ndarray,
-        rest: np.ndarray,
-        dt: float,
-    ) -> np.ndarray:
+    def step_tensions(self, rods: np.ndarray, rest: np.ndarray, dt: float) -> np.ndarray:
         """Tensions (24,) for one physics step: the cable law of :func:`cable_tension` with the
         damping term taken at the end of the step (linearly implicit Euler).
 
-        ``ha`` (6, 3) holds h a_r, ``n`` (24, 3) the cables' unit vectors.  Explicit damping
-        needs ``dt * eig(c J M^-1 J^T) < 2``: under 1.5 ms at NTRT's c = 200 N s/m.  Taking
-        ``T_d = c dL/dt`` at the velocity the damping itself leaves at the step's end,
-        ``dL/dt - dt A T_d`` with ``A = J M^-1 J^T`` (cable-space inverse mass), gives
-        ``(1/c + dt A) T_d = dL/dt`` over the taut cables: stable at any step, and exactly 0
-        at rest, so equilibria do not depend on the step.  The springs stay explicit
-        (symplectic Euler, stable for omega_max dt < 2).  ``T_d`` is then clipped to the
-        spring term as in the law.
-
-        ``A`` needs no Jacobian: cable ends on one rod have levers ``s h a`` along its axis,
-        so ``(s h a x n) . (s' h a x n') = s s' h^2 (n . n' - (a . n)(a . n'))`` and
-        ``A = W1 o (N N^T) - Q Q^T`` with the constant incidence weights ``W1`` and
-        ``Q[c, r] = sigma s (h a_r . n_c) / sqrt(I)`` on the cable's two rods.
+        Explicit damping needs ``dt * eig(c J M^-1 J^T) < 2``, which the stiff spin of a rod
+        about its own axis (axial inertia 1.6e-3 kg m^2 against levers of one rod radius) and
+        NTRT's c = 200 N s/m break at any practical step.  Taking ``T_d = c dL/dt`` at the
+        velocity the damping itself leaves at the step's end, ``dL/dt - dt A T_d`` with the
+        cable-space inverse mass ``A = J M^-1 J^T``, gives ``(1/c + dt A) T_d = dL/dt`` over
+        the taut cables: stable at any step, and exactly 0 at rest, so equilibria do not
+        depend on the step.  The springs stay explicit (symplectic Euler).  ``T_d`` is then
+        clipped to the spring term as in the law.
         """
+        _, length, rate = self.cables(rods)
         stretch = length - rest
         taut = stretch > 0.0
         spring = self.stiffness * (stretch * taut)
-        if self._undamped:
+        if not (self.damping > 0).all():
             return spring
-        n_taut = n * taut[:, None]  # slack cables: zero rows, so they take no part
-        q = self._b_sig_s * (n_taut @ ha.T)
-        system = self._w1 * (n_taut @ n_taut.T)
-        system -= q @ q.T
-        system *= dt
-        system += self._inv_damping
-        _, damp, info = _dposv(system, rate * taut, lower=1, overwrite_a=1, overwrite_b=1)
-        if info != 0:
-            raise FloatingPointError(f"implicit cable damping: dposv failed (info={info})")
+        jac = self.jacobian(rods)[taut]
+        system = np.diag(1.0 / self.damping[taut]) + dt * (jac @ self.inverse_mass(rods) @ jac.T)
+        damp = np.zeros(g.N_CABLES)
+        damp[taut] = np.linalg.solve(system, rate[taut])
         return spring + np.minimum(np.maximum(damp, -spring), spring)
 
     def wrenches(
@@ -190,26 +180,28 @@ class CableNetwork:
         """Tensions (24,) of one physics step and, per rod, the net force (rows 0-5), torque
         about the centre (rows 6-11) and the centre (rows 12-17): (18, 3).
 
-        One force at the centre plus the torque ``h a x sum_ends s F`` is exactly the 48 end
-        forces' action on the rigid rods; the torque also carries the spin damping
-        ``-c (w . a) a`` (``params.rod_spin_damping``).
+        Cable ``c`` pulls its first anchor towards its second with ``T n`` and the second back
+        with ``-T n``; each force at an anchor ``o`` from its rod's centre adds the torque
+        ``o x F``.  The torque also carries the spin damping ``-c_s (w . a) a``
+        (``params.rod_spin_damping``).
         """
-        stacked = self.stacked(rods)
-        ha = stacked[g.N_RODS :, :3]
-        d, length, rate = self.cables(stacked)
-        n = d / length[:, None]
-        tension = self.step_tensions(ha, n, length, rate, rest, dt)
-        gen = self._neg_GT @ (tension[:, None] * n)  # (12, 3): [F_r; sum_ends s F]
-        torque = (ha[:, :, None] * gen[g.N_RODS :, None, :]).reshape(g.N_RODS, 9) @ _EPS
-        spin_h2 = (rods[:, ANG] * ha).sum(axis=1)  # (w . a) h^2
-        torque -= (self.spin_damping / self.half_length**2) * spin_h2[:, None] * ha
-        return tension, np.concatenate((gen[: g.N_RODS], torque, rods[:, POS]))
+        tension = self.step_tensions(rods, rest, dt)
+        o, pos, _ = self.anchors(rods)
+        d = pos[:, 1] - pos[:, 0]
+        f = (tension / np.linalg.norm(d, axis=1))[:, None] * d  # on each first end
+        force, torque = np.zeros((g.N_RODS, 3)), np.zeros((g.N_RODS, 3))
+        for k, sign in ((0, 1.0), (1, -1.0)):
+            np.add.at(force, self.end_rod[:, k], sign * f)
+            np.add.at(torque, self.end_rod[:, k], np.cross(o[:, k], sign * f))
+        axes = self.rotations(rods)[:, :, 2]
+        spin = (rods[:, ANG] * axes).sum(axis=1)
+        torque -= self.spin_damping * spin[:, None] * axes
+        return tension, np.concatenate((force, torque, rods[:, POS]))
 
     def kinetic_energy(self, rods: np.ndarray) -> float:
         """Kinetic energy (J) of the rods: translation plus rotation with the transverse and
         axial inertia."""
-        q = rods[:, QUAT]
-        axis = (q[:, :, None] * q[:, None, :]).reshape(g.N_RODS, 16) @ _QZ
+        axis = self.rotations(rods)[:, :, 2]
         w = rods[:, ANG]
         spin = (w * axis).sum(axis=1)
         transverse = (w * w).sum(axis=1) - spin * spin

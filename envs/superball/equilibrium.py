@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial.transform import Rotation
 
 from envs.superball import geometry as g
 from envs.superball.params import SuperBallParams
@@ -36,6 +37,9 @@ class Equilibrium:
     face: int
     motor_angles: tuple[float, ...]  # rad
     nodes: np.ndarray  # (12, 3) m, canonical frame
+    centres: np.ndarray  # (6, 3) m, rod centres, canonical frame
+    quats: np.ndarray  # (6, 4) rod orientations (x, y, z, w), canonical frame: with the
+    # cables on the rod surface a rod's spin about its axis matters, and nodes do not hold it
     tensions: np.ndarray  # (24,) N at rest, actuated first
     kinetic_energy: float  # J left at the end of settling
 
@@ -55,6 +59,13 @@ def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     k = axis / s
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + s * kx + (1.0 - c) * kx @ kx
+
+
+def _move(centres: np.ndarray, quats: np.ndarray, rot: np.ndarray,
+          shift) -> tuple[np.ndarray, np.ndarray]:
+    """Rod poses moved rigidly: rotated by ``rot`` (3, 3) about the origin, then shifted."""
+    turned = (Rotation.from_matrix(rot) * Rotation.from_quat(quats)).as_quat()
+    return centres @ rot.T + np.asarray(shift, dtype=np.float64), turned
 
 
 def _yaw(angle: float) -> np.ndarray:
@@ -105,9 +116,9 @@ def settled_configuration(
         nodes = robot.node_positions()
         face_nodes = list(g.RING_FACES[face][0])
         down = nodes[face_nodes].mean(axis=0) - nodes.mean(axis=0)
-        nodes = nodes @ _rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0])).T
-        nodes[:, 2] += params.rod_radius - nodes[:, 2].min()
-        robot.set_node_configuration(nodes)
+        tilt = _rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0]))
+        lift = params.rod_radius - (nodes @ tilt.T)[:, 2].min()
+        robot.set_rod_poses(*_move(*robot.rod_poses(), tilt, [0.0, 0.0, lift]))
         pb.setGravity(*world.gravity.tolist(), physicsClientId=world.client)
         world.step_for(SETTLE_DAMPED_S)
         for body in robot.body_ids:
@@ -115,6 +126,7 @@ def settled_configuration(
                               physicsClientId=world.client)
         world.step_for(SETTLE_UNDAMPED_S)
         nodes = robot.node_positions()
+        centres, quats = robot.rod_poses()
         tensions = robot.cable_tensions()
         energy = robot.kinetic_energy()
 
@@ -127,14 +139,19 @@ def settled_configuration(
         )
     heading = rolling_direction(nodes, face)
     com = nodes.mean(axis=0)
-    nodes = (nodes - [com[0], com[1], 0.0]) @ _yaw(-np.arctan2(heading[1], heading[0])).T
-    nodes.setflags(write=False)
-    tensions.setflags(write=False)
-    return Equilibrium(face, tuple(motor_angles), nodes, tensions, energy)
+    yaw = _yaw(-np.arctan2(heading[1], heading[0]))
+    shift = -np.array([com[0], com[1], 0.0]) @ yaw.T
+    nodes = nodes @ yaw.T + shift
+    centres, quats = _move(centres, quats, yaw, shift)
+    for a in (nodes, centres, quats, tensions):
+        a.setflags(write=False)
+    return Equilibrium(face, tuple(motor_angles), nodes, centres, quats, tensions, energy)
 
 
-def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]) -> np.ndarray:
-    """Node positions (12, 3) of ``eq`` moved to ground point ``xy`` of ``world``'s terrain.
+def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Rod centres (6, 3) and orientations (6, 4) of ``eq`` moved to ground point ``xy`` of
+    ``world``'s terrain.
 
     The configuration is tilted so its ground face lies in the plane through the terrain under
     its three face nodes, then moved vertically so those nodes keep their settled clearance
@@ -150,18 +167,22 @@ def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]) -> np.n
     face_nodes = list(g.RING_FACES[eq.face][0])
     canon = np.array(eq.nodes)
     clearance = canon[face_nodes, 2]
-    nodes = canon + [x, y, world.ground_height(x, y)]
+    ground0 = [x, y, world.ground_height(x, y)]
     if world.terrain == "flat":
-        return nodes
+        return _move(eq.centres, eq.quats, np.eye(3), ground0)
+    nodes = canon + ground0
+    rot, shift = np.eye(3), np.asarray(ground0)
     for _ in range(3):  # the tilt moves the face nodes' xy a little: iterate to a fixed point
         pts = nodes[face_nodes].copy()
         pts[:, 2] = [world.ground_height(px, py) for px, py in pts[:, :2]]
         normal = np.cross(pts[1] - pts[0], pts[2] - pts[0])
         normal *= np.sign(normal[2]) / np.linalg.norm(normal)
         rot = _rotation_between(np.array([0.0, 0.0, 1.0]), normal)
-        pivot = np.array([x, y, world.ground_height(x, y)])
-        nodes = canon @ rot.T + pivot
+        shift = np.array([x, y, world.ground_height(x, y)])
+        nodes = canon @ rot.T + shift
         ground = np.array([world.ground_height(px, py) for px, py in nodes[face_nodes, :2]])
         # keep the settled clearance along the normal (vertical gap = normal gap / n_z)
-        nodes[:, 2] += np.mean(clearance / normal[2] - (nodes[face_nodes, 2] - ground))
-    return nodes
+        lift = np.mean(clearance / normal[2] - (nodes[face_nodes, 2] - ground))
+        nodes[:, 2] += lift
+        shift[2] += lift
+    return _move(eq.centres, eq.quats, rot, shift)

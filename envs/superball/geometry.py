@@ -86,3 +86,84 @@ def node_to_rod() -> tuple[np.ndarray, np.ndarray]:
         rod[a], end[a] = r, 0
         rod[b], end[b] = r, 1
     return rod, end
+
+
+def anchor_points(rod_length: float, rod_radius: float) -> np.ndarray:
+    """Where each cable attaches, (24, 2, 3): cable ``c``'s first and second end, in the
+    nominal shape of :func:`nominal_nodes`.
+
+    NTRT (``tgRodInfo::getConnectionPoint``) attaches a cable not on the rod's axis but on its
+    surface: at the end node plus ``rod_radius`` along the direction perpendicular to the rod
+    that points towards the cable's other node.  NTRT computes this once, in the built shape,
+    and the point then moves with the rod; so do we (see :func:`anchor_offsets`).
+    """
+    nodes = nominal_nodes(rod_length)
+    rod, end = node_to_rod()
+    axes = nodes[RODS[:, 1]] - nodes[RODS[:, 0]]
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    out = np.empty((N_CABLES, 2, 3))
+    for k in range(2):
+        here, there = CABLES[:, k], CABLES[:, 1 - k]
+        d = nodes[there] - nodes[here]
+        a = axes[rod[here]]
+        perp = d - (d * a).sum(axis=1, keepdims=True) * a
+        perp /= np.linalg.norm(perp, axis=1, keepdims=True)
+        out[:, k] = nodes[here] + rod_radius * perp
+    return out
+
+
+def nominal_anchor_lengths(rod_length: float, rod_radius: float) -> np.ndarray:
+    """Anchor-to-anchor length (24,) m of every cable in the nominal shape."""
+    a = anchor_points(rod_length, rod_radius)
+    return np.linalg.norm(a[:, 1] - a[:, 0], axis=1)
+
+
+def quaternion_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) rotating unit vector ``u`` onto unit vector ``v``."""
+    w = 1.0 + float(u @ v)
+    if w < 1e-12:  # opposite vectors: rotate by pi about any axis normal to u
+        axis = np.cross(u, [1.0, 0.0, 0.0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(u, [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return np.array([*axis, 0.0])
+    q = np.array([*np.cross(u, v), w])
+    return q / np.linalg.norm(q)
+
+
+def rod_poses_from_nodes(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rod centres (6, 3) and quaternions (6, 4) whose local z runs from end 0 to end 1.
+
+    Nodes fix a rod's axis but not its spin about it; this takes the shortest rotation from
+    the world z axis, which is the rods' built frame in :func:`nominal_nodes` and so the
+    frame the cable anchors of :func:`anchor_offsets` are fixed in.
+    """
+    ends0, ends1 = nodes[RODS[:, 0]], nodes[RODS[:, 1]]
+    axes = ends1 - ends0
+    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    ez = np.array([0.0, 0.0, 1.0])
+    quats = np.array([quaternion_between(ez, a) for a in axes])
+    return 0.5 * (ends0 + ends1), quats
+
+
+def quaternion_matrices(quats: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) in (x, y, z, w) order."""
+    x, y, z, w = np.moveaxis(np.asarray(quats, dtype=np.float64), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def anchor_offsets(rod_length: float, rod_radius: float) -> np.ndarray:
+    """Cable anchors in their rods' body frames, (24, 2, 3) m: cable ``c``'s end ``k`` sits at
+    ``centre + R @ offsets[c, k]`` on the rod of node ``CABLES[c, k]`` (rod frame as in
+    :func:`rod_poses_from_nodes`; the anchors of :func:`anchor_points`)."""
+    nodes = nominal_nodes(rod_length)
+    centres, quats = rod_poses_from_nodes(nodes)
+    rot = quaternion_matrices(quats)
+    rod, _ = node_to_rod()
+    end_rod = rod[CABLES]  # (24, 2)
+    world = anchor_points(rod_length, rod_radius) - centres[end_rod]
+    return np.einsum("ckji,ckj->cki", rot[end_rod], world)

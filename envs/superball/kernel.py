@@ -54,30 +54,33 @@ MOTOR_BUFFER = MAX_TENSION + 1
 
 
 def _coupled_pairs() -> np.ndarray:
-    """Cable pairs (i, j), j <= i, whose damping couples (they share a rod: elsewhere W1 and
-    Q Q^T vanish), with their common rods r1 < r2 (r2 = -1 if just one): (P, 4)."""
+    """Cable pairs (i, j), j <= i, whose damping couples (they share a rod: elsewhere
+    J M^-1 J^T vanishes), with, for each common rod (one or two), the end of cable i and of
+    cable j on it (0/1; -1 for no second rod): (P, 6) rows (i, j, ki1, kj1, ki2, kj2)."""
     node_rod, _ = g.node_to_rod()
-    rods = [sorted({int(node_rod[a]), int(node_rod[b])}) for a, b in g.CABLES]
+    end_rod = node_rod[g.CABLES]  # (24, 2)
     pairs = []
     for i in range(_NC):
         for j in range(i + 1):
-            common = [r for r in rods[i] if r in rods[j]]
+            common = [(ki, kj) for ki in range(2) for kj in range(2)
+                      if end_rod[i, ki] == end_rod[j, kj]]
             if common:
-                pairs.append([i, j, common[0], common[1] if len(common) > 1 else -1])
+                (ki1, kj1), (ki2, kj2) = common[0], common[1] if len(common) > 1 else (-1, -1)
+                pairs.append([i, j, ki1, kj1, ki2, kj2])
     return np.array(pairs, dtype=np.float64)
 
 
 _PAIRS = _coupled_pairs()
-#: Offsets in the ``consts`` buffer: ten scalars, then stiffness (24,), b_sig_s (24 x 6),
-#: the cables' end rods and sides (24 x 4) and the coupled pairs with their W1 entry (P x 5),
-#: row-major.  (W1 travels with the pairs: the kernel then reads 1.4 kB where the dense 24 x 24
-#: matrix was 4.6 kB, which stepSimulation has evicted from the cache by the next step.)
-_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST, _MIN_ANGLE, _MAX_ANGLE, _SPIN = range(10)
-_K0 = 10
-_B0 = _K0 + _NC
-_E0 = _B0 + _NC * _NR
-_P0 = _E0 + 4 * _NC
-_PAIR_COLS = 5  # i, j, r1, r2, W1[i, j]
+#: Offsets in the ``consts`` buffer: the scalars, then stiffness (24,), the cables' end rods
+#: (24 x 2), the anchors in their rod frames (24 x 2 x 3) and the coupled pairs (P x 6),
+#: row-major.
+(_H, _INV_C, _DAMPED, _SPEED, _CAP, _SPOOL, _SPOOL_REST, _MIN_ANGLE, _MAX_ANGLE, _SPIN,
+ _INV_M, _INV_IT, _BETA) = range(13)
+_K0 = 13
+_R0 = _K0 + _NC
+_O0 = _R0 + 2 * _NC
+_P0 = _O0 + 6 * _NC
+_PAIR_COLS = 6  # i, j, ki1, kj1, ki2, kj2
 CONST_BUFFER = _P0 + _PAIR_COLS * len(_PAIRS)
 # node_states relies on geometry's numbering: rod r's ends are nodes 2r and 2r + 1
 assert (g.RODS == np.arange(g.N_NODES).reshape(_NR, 2)).all()
@@ -89,32 +92,24 @@ class KernelConstants:
 
     Scalars: half rod length h (m), 1 / damping (m/(N s)), damped (0/1), cable speed (m/s),
     tension cap (N), spool length per rad (m/rad), spool rest length at 0 rad (m), the
-    command range's smallest and largest motor angle (rad), the rods' spin damping over h^2
-    (N s/m).  Then the
-    cable stiffnesses (N/m), the scaled signs b_sig_s of
-    :meth:`~envs.superball.cables.CableNetwork.step_tensions`, and per cable the rods of its
-    first and second node and those nodes' sides s (-1 end 0, +1 end 1); last the cable
-    pairs that share a rod, with the common rods (:func:`_coupled_pairs`) and their entry of
-    the constant incidence weights W1.
+    command range's smallest and largest motor angle (rad), the rods' spin damping (N m s),
+    1 / rod mass (1/kg), 1 / transverse inertia and 1 / axial - 1 / transverse inertia
+    (1/(kg m^2)).  Then the cable stiffnesses (N/m), the rod of each cable end, each end's
+    anchor in its rod's frame (m), and the cable pairs that share a rod
+    (:func:`_coupled_pairs`).
     """
 
     buffer: np.ndarray  # (CONST_BUFFER,)
 
     @classmethod
     def build(cls, net: CableNetwork, params: SuperBallParams) -> KernelConstants:
-        node_rod, node_end = g.node_to_rod()
-        first, second = g.CABLES[:, 0], g.CABLES[:, 1]
-        ends = np.stack([node_rod[first], node_rod[second], 2 * node_end[first] - 1,
-                         2 * node_end[second] - 1], axis=1)
         damped = params.cable_damping > 0.0
         scalars = [net.half_length, 1.0 / params.cable_damping if damped else 0.0,
                    float(damped), params.cable_speed, params.tension_cap,
                    params.spool_length_per_rad, params.spool_rest_length,
-                   params.motor_min_angle, params.motor_max_angle,
-                   params.rod_spin_damping / net.half_length**2]
-        i, j = _PAIRS[:, 0].astype(np.int64), _PAIRS[:, 1].astype(np.int64)
-        pairs = np.column_stack([_PAIRS, net._w1[i, j]])
-        parts = (scalars, net.stiffness, net._b_sig_s, ends, pairs)
+                   params.motor_min_angle, params.motor_max_angle, params.rod_spin_damping,
+                   1.0 / net.mass, 1.0 / net.inertia_t, 1.0 / net.inertia_a - 1.0 / net.inertia_t]
+        parts = (scalars, net.stiffness, net.end_rod, net.offsets, _PAIRS)
         buffer = np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in parts])
         assert buffer.shape == (CONST_BUFFER,)
         buffer.setflags(write=False)
@@ -137,20 +132,20 @@ def set_targets(theta: np.ndarray, motors: np.ndarray, consts: np.ndarray) -> bo
 
 
 @njit(cache=True)
-def motor_update(motors: np.ndarray, cable_speed: float, tension_cap: float, spool: float,
-                 dt: float) -> None:
-    """The motor law of :func:`~envs.superball.cables.motor_step`, in place on ``motors``."""
-    if motors[IDLE] != 0.0:
-        return
-    step = cable_speed * dt
-    vel_scale = -1.0 / (spool * dt)  # dL0 = -spool dtheta
+def motor_update(motors: np.ndarray, length: np.ndarray, consts: np.ndarray, dt: float) -> None:
+    """The motor law of :func:`~envs.superball.cables.motor_step`, in place on ``motors``,
+    given the cables' present lengths ``length`` (24,): the tension cap lowers a target the
+    cable could not reach under ``tension_cap``, then the rest lengths move towards their
+    targets at the cable speed."""
+    step = consts[_SPEED] * dt
+    vel_scale = -1.0 / (consts[_SPOOL] * dt)  # dL0 = -spool dtheta
     moved = False
     at_target = True
     for i in range(_NA):
-        rest, target = motors[i], motors[_NC + i]
+        target = max(motors[_NC + i], length[i] - consts[_CAP] / consts[_K0 + i])
+        motors[_NC + i] = target
+        rest = motors[i]
         delta = min(max(target - rest, -step), step)
-        if delta < 0.0 and motors[_T0 + i] > tension_cap:
-            delta = 0.0  # no reeling in above the cap
         rest += delta
         motors[i] = rest
         motors[_NC + _NA + i] = delta * vel_scale
@@ -275,61 +270,111 @@ def cholesky_solve(a: np.ndarray, b: np.ndarray) -> int:
 
 
 @njit(cache=True)
+def rod_frames(rows: np.ndarray, rot: np.ndarray) -> None:
+    """Each rod's rotation matrix (6, 3, 3) into ``rot``, from its quaternion (x, y, z, w)
+    (:func:`envs.superball.geometry.quaternion_matrices`)."""
+    for r in range(_NR):
+        o = 13 * r
+        x, y, z, w = rows[o + 6], rows[o + 7], rows[o + 8], rows[o + 9]
+        rot[r, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+        rot[r, 0, 1] = 2.0 * (x * y - z * w)
+        rot[r, 0, 2] = 2.0 * (x * z + y * w)
+        rot[r, 1, 0] = 2.0 * (x * y + z * w)
+        rot[r, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+        rot[r, 1, 2] = 2.0 * (y * z - x * w)
+        rot[r, 2, 0] = 2.0 * (x * z - y * w)
+        rot[r, 2, 1] = 2.0 * (y * z + x * w)
+        rot[r, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
 def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: float,
                  out: np.ndarray) -> int:
-    """One physics step's robot work: :func:`motor_update`, then the tensions of
-    :meth:`~envs.superball.cables.CableNetwork.step_tensions` (spring explicit, damping
-    linearly implicit) and the per-rod wrenches (cables and spin damping) of
-    :meth:`~envs.superball.cables.CableNetwork.wrenches` into ``out``.  Records the tensions
-    and their running maximum in ``motors``.  Returns 0, or the Cholesky ``info`` if the
-    damping system is not positive definite."""
-    motor_update(motors, consts[_SPEED], consts[_CAP], consts[_SPOOL], dt)
-    ha = np.empty((_NR, 3))
-    hwa = np.empty((_NR, 3))
-    rod_axes(rows, consts[_H], ha, hwa)
-    ends = consts[_E0:_P0].reshape(_NC, 4)
-    ra_, rb_ = ends[:, 0].astype(np.int64), ends[:, 1].astype(np.int64)
+    """One physics step's robot work: anchor kinematics, :func:`motor_update`, then the
+    tensions of :meth:`~envs.superball.cables.CableNetwork.step_tensions` (spring explicit,
+    damping linearly implicit) and the per-rod wrenches (cables at their anchors, spin
+    damping) of :meth:`~envs.superball.cables.CableNetwork.wrenches` into ``out``.  Records
+    the tensions and their running maximum in ``motors``.  Returns 0, or the Cholesky
+    ``info`` if the damping system is not positive definite."""
+    rot = np.empty((_NR, 3, 3))
+    rod_frames(rows, rot)
+    end_rod = consts[_R0:_O0].reshape(_NC, 2)
+    body = consts[_O0:_P0].reshape(_NC, 2, 3)
 
-    # cable unit vectors (zero rows when slack), lengths, rates and spring tensions; n and
-    # the q below are kept transposed so the system's rows are built by contiguous loops
-    nt = np.zeros((3, _NC))
+    # anchors: world offsets o = R b from the rod centres, positions and velocities
+    off = np.empty((_NC, 2, 3))
+    d = np.empty((_NC, 3))
+    dv = np.empty((_NC, 3))
+    length = np.empty(_NC)
+    for c in range(_NC):
+        for k in range(3):
+            d[c, k] = 0.0
+            dv[c, k] = 0.0
+        for e in range(2):
+            r = int(end_rod[c, e])
+            o = 13 * r
+            b0, b1, b2 = body[c, e, 0], body[c, e, 1], body[c, e, 2]
+            o0 = rot[r, 0, 0] * b0 + rot[r, 0, 1] * b1 + rot[r, 0, 2] * b2
+            o1 = rot[r, 1, 0] * b0 + rot[r, 1, 1] * b1 + rot[r, 1, 2] * b2
+            o2 = rot[r, 2, 0] * b0 + rot[r, 2, 1] * b1 + rot[r, 2, 2] * b2
+            off[c, e, 0], off[c, e, 1], off[c, e, 2] = o0, o1, o2
+            wx, wy, wz = rows[o + 10], rows[o + 11], rows[o + 12]
+            s = 2.0 * e - 1.0  # the cable vector runs from end 0 to end 1
+            d[c, 0] += s * (rows[o] + o0)
+            d[c, 1] += s * (rows[o + 1] + o1)
+            d[c, 2] += s * (rows[o + 2] + o2)
+            dv[c, 0] += s * (rows[o + 3] + wy * o2 - wz * o1)
+            dv[c, 1] += s * (rows[o + 4] + wz * o0 - wx * o2)
+            dv[c, 2] += s * (rows[o + 5] + wx * o1 - wy * o0)
+        length[c] = np.sqrt(d[c, 0] * d[c, 0] + d[c, 1] * d[c, 1] + d[c, 2] * d[c, 2])
+
+    motor_update(motors, length, consts, dt)
+
+    # unit vectors (zero rows when slack), rates and spring tensions of the taut cables
+    n = np.zeros((_NC, 3))
     rate = np.zeros(_NC)
     spring = np.zeros(_NC)
     for c in range(_NC):
-        ra, rb, sa, sb = ra_[c], rb_[c], ends[c, 2], ends[c, 3]
-        oa, ob = 13 * ra, 13 * rb
-        d0 = (rows[ob] - rows[oa]) + (sb * ha[rb, 0] - sa * ha[ra, 0])
-        d1 = (rows[ob + 1] - rows[oa + 1]) + (sb * ha[rb, 1] - sa * ha[ra, 1])
-        d2 = (rows[ob + 2] - rows[oa + 2]) + (sb * ha[rb, 2] - sa * ha[ra, 2])
-        v0 = (rows[ob + 3] - rows[oa + 3]) + (sb * hwa[rb, 0] - sa * hwa[ra, 0])
-        v1 = (rows[ob + 4] - rows[oa + 4]) + (sb * hwa[rb, 1] - sa * hwa[ra, 1])
-        v2 = (rows[ob + 5] - rows[oa + 5]) + (sb * hwa[rb, 2] - sa * hwa[ra, 2])
-        length = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        stretch = length - motors[c]
+        stretch = length[c] - motors[c]
         if stretch > 0.0:  # taut; slack cables take no part
-            nt[0, c], nt[1, c], nt[2, c] = d0 / length, d1 / length, d2 / length
-            rate[c] = (d0 * v0 + d1 * v1 + d2 * v2) / length
+            inv = 1.0 / length[c]
+            n[c, 0], n[c, 1], n[c, 2] = d[c, 0] * inv, d[c, 1] * inv, d[c, 2] * inv
+            rate[c] = (d[c, 0] * dv[c, 0] + d[c, 1] * dv[c, 1] + d[c, 2] * dv[c, 2]) * inv
             spring[c] = consts[_K0 + c] * stretch
 
     tension = motors[_T0 : _T0 + _NC]
     if consts[_DAMPED] != 0.0:
-        # (1/c + dt A) T_d = dL/dt, A = W1 o (N N^T) - Q Q^T, Q[c, r] = b_sig_s (n_c . h a_r)
-        bss = consts[_B0:_E0].reshape(_NC, _NR)
-        qt = np.empty((_NR, _NC))
-        for r in range(_NR):
-            for c in range(_NC):
-                qt[r, c] = bss[c, r] * (nt[0, c] * ha[r, 0] + nt[1, c] * ha[r, 1]
-                                        + nt[2, c] * ha[r, 2])
+        # (1/c + dt A) T_d = dL/dt with A = J M^-1 J^T: per common rod of cables i and j,
+        # sigma_i sigma_j (n_i . n_j / m + l_i . l_j / I_t + beta (l_i . a)(l_j . a)),
+        # levers l = o x n, beta = 1/I_a - 1/I_t, a the rod's axis
+        lever = np.empty((_NC, 2, 3))
+        lever_a = np.empty((_NC, 2))
+        for c in range(_NC):
+            for e in range(2):
+                r = int(end_rod[c, e])
+                o0, o1, o2 = off[c, e, 0], off[c, e, 1], off[c, e, 2]
+                l0 = o1 * n[c, 2] - o2 * n[c, 1]
+                l1 = o2 * n[c, 0] - o0 * n[c, 2]
+                l2 = o0 * n[c, 1] - o1 * n[c, 0]
+                lever[c, e, 0], lever[c, e, 1], lever[c, e, 2] = l0, l1, l2
+                lever_a[c, e] = l0 * rot[r, 0, 2] + l1 * rot[r, 1, 2] + l2 * rot[r, 2, 2]
+        inv_m, inv_it, beta = consts[_INV_M], consts[_INV_IT], consts[_BETA]
         # the lower triangle (all the solve reads), nonzero only where two cables share a rod
         system = np.zeros((_NC, _NC))
         pairs = consts[_P0:].reshape(-1, _PAIR_COLS)
         for p in range(pairs.shape[0]):
-            i, j, r1, r2 = int(pairs[p, 0]), int(pairs[p, 1]), int(pairs[p, 2]), int(pairs[p, 3])
-            nn = nt[0, i] * nt[0, j] + nt[1, i] * nt[1, j] + nt[2, i] * nt[2, j]
-            qq = qt[r1, i] * qt[r1, j]
-            if r2 >= 0:
-                qq += qt[r2, i] * qt[r2, j]
-            system[i, j] = dt * (pairs[p, 4] * nn - qq)
+            i, j = int(pairs[p, 0]), int(pairs[p, 1])
+            nn = n[i, 0] * n[j, 0] + n[i, 1] * n[j, 1] + n[i, 2] * n[j, 2]
+            entry = 0.0
+            for q in range(2):
+                ki, kj = int(pairs[p, 2 + 2 * q]), int(pairs[p, 3 + 2 * q])
+                if ki < 0:
+                    break
+                ll = (lever[i, ki, 0] * lever[j, kj, 0] + lever[i, ki, 1] * lever[j, kj, 1]
+                      + lever[i, ki, 2] * lever[j, kj, 2])
+                sign = 1.0 if ki == kj else -1.0  # sigma = -1 at end 0, +1 at end 1
+                entry += sign * (nn * inv_m + ll * inv_it + beta * lever_a[i, ki] * lever_a[j, kj])
+            system[i, j] = dt * entry
         for i in range(_NC):
             system[i, i] += consts[_INV_C]
         info = cholesky_solve(system, rate)  # rate becomes T_d
@@ -340,30 +385,35 @@ def physics_step(rows: np.ndarray, motors: np.ndarray, consts: np.ndarray, dt: f
     else:
         tension[:] = spring
 
-    # per rod: force at the centre and sum_ends s F (rows _NR..), then torque = h a x that
-    gen = np.zeros((2 * _NR, 3))
+    # per rod: the net force and the torque o x F of every anchor force about the centre
+    force = np.zeros((_NR, 3))
+    torque = np.zeros((_NR, 3))
     t_max = motors[MAX_TENSION]
     for c in range(_NC):
         t = tension[c]
         t_max = max(t_max, t)
-        ra, rb, sa, sb = ra_[c], rb_[c], ends[c, 2], ends[c, 3]
-        for k in range(3):
-            f = t * nt[k, c]  # pulls the first node towards the second
-            gen[ra, k] += f
-            gen[rb, k] -= f
-            gen[_NR + ra, k] += sa * f
-            gen[_NR + rb, k] -= sb * f
+        for e in range(2):
+            r = int(end_rod[c, e])
+            s = t if e == 0 else -t  # pulls end 0 towards end 1, end 1 back
+            f0, f1, f2 = s * n[c, 0], s * n[c, 1], s * n[c, 2]
+            o0, o1, o2 = off[c, e, 0], off[c, e, 1], off[c, e, 2]
+            force[r, 0] += f0
+            force[r, 1] += f1
+            force[r, 2] += f2
+            torque[r, 0] += o1 * f2 - o2 * f1
+            torque[r, 1] += o2 * f0 - o0 * f2
+            torque[r, 2] += o0 * f1 - o1 * f0
     motors[MAX_TENSION] = t_max
     spin_c = consts[_SPIN]
     for r in range(_NR):
-        m0, m1, m2 = gen[_NR + r, 0], gen[_NR + r, 1], gen[_NR + r, 2]
         ft, tq, ct = 3 * r, 3 * (_NR + r), 3 * (2 * _NR + r)
+        o = 13 * r + 10  # the spin damping -c (w . a) a
+        a0, a1, a2 = rot[r, 0, 2], rot[r, 1, 2], rot[r, 2, 2]
+        spin = spin_c * (rows[o] * a0 + rows[o + 1] * a1 + rows[o + 2] * a2)
         for k in range(3):
-            out[ft + k] = gen[r, k]
+            out[ft + k] = force[r, k]
             out[ct + k] = rows[13 * r + k]
-        o = 13 * r + 10  # the spin damping -c (w . a) a, as (c / h^2) (w . h a) h a
-        spin = spin_c * (rows[o] * ha[r, 0] + rows[o + 1] * ha[r, 1] + rows[o + 2] * ha[r, 2])
-        out[tq] = ha[r, 1] * m2 - ha[r, 2] * m1 - spin * ha[r, 0]
-        out[tq + 1] = ha[r, 2] * m0 - ha[r, 0] * m2 - spin * ha[r, 1]
-        out[tq + 2] = ha[r, 0] * m1 - ha[r, 1] * m0 - spin * ha[r, 2]
+        out[tq] = torque[r, 0] - spin * a0
+        out[tq + 1] = torque[r, 1] - spin * a1
+        out[tq + 2] = torque[r, 2] - spin * a2
     return 0

@@ -16,6 +16,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from envs.superball import geometry
+
 
 @dataclass(frozen=True)
 class SuperBallParams:
@@ -30,27 +32,29 @@ class SuperBallParams:
     rolling_friction: float = 0.0  # NTRT, approximately zero
     restitution: float = 0.0  # NTRT
     #: N*m*s, damping of each rod's spin about its own axis (ours; neither source has one).
-    #: The cables pull on the axis, so nothing else resists that spin, and with it free
-    #: PyBullet pumps energy into it: rods rolling on their end caps spun up to 110 rad/s,
-    #: end caps sank into the ground (up to 51 cm) and the robot was thrown off at 5.7-17 m/s
-    #: (a learned policy tumbling down the uphill slope: 7 of 20 trials; none of the same 20
-    #: with this damping).  A spin decay time inertia / damping of about 1 s (0.05-5 s all
-    #: did) stops it; NTRT's 1 ms step did without.
-    rod_spin_damping: float = 1.6e-3
+    #: Off by default: with the cables on the rod surface (NTRT) their torque holds the
+    #: spin.  (With the cables on the axis nothing did, PyBullet pumped energy into the spin
+    #: and 1.6e-3 was needed to keep the robot whole.)
+    rod_spin_damping: float = 0.0
 
     # --- cables -----------------------------------------------------------------
     passive_stiffness: float = 998.25  # N/m, NTRT (HW 998)
     actuated_stiffness: float = 3152.36  # N/m, NTRT (HW 2850-3150)
     cable_damping: float = 200.0  # N*s/m, NTRT; damping force clipped to the spring force
-    passive_rest_length: float = 0.99  # m, HW kinematics code
+    #: N, NTRT: each passive cable is built with this tension in the nominal shape, so its
+    #: rest length is the nominal anchor-to-anchor length less pretension / stiffness
+    #: (1.0036 m; :attr:`passive_rest_length`).  (HW kinematics code: 0.99 m.)
+    passive_pretension: float = 10.0
 
     # --- motors (spool model: rest = spool_rest_length - spool_radius_per_rad * theta) ---
-    spool_rest_length: float = 0.95  # m at theta = 0, NTRT
+    spool_rest_length: float = 0.95  # m at theta = 0, NTRT, anchor to anchor
     spool_length_per_rad: float = 0.009  # m/rad, NTRT (9 mm spool)
     motor_min_angle: float = 7.5  # rad, the paper's agent clamp (NTRT allowed 0)
     motor_max_angle: float = 40.0  # rad, the paper's agent clamp (NTRT allowed 45)
     cable_speed: float = 0.2  # m/s of rest-length change, NTRT (HW ~0.26)
-    tension_cap: float = 400.0  # N, NTRT: a motor stops reeling in above this tension
+    #: N, NTRT (``tgBasicActuator``): a target that would carry more than this at the cable's
+    #: present length is lowered to it, so an over-tensioned cable pays out.
+    tension_cap: float = 400.0
     spool_min_angle: float = 0.0  # rad, NTRT's motor range (0.95 m rest length)
     spool_max_angle: float = 45.0  # rad, NTRT's motor range (0.545 m rest length)
     #: rad; every motor's angle at reset: the most relaxed setting the agent can command,
@@ -59,16 +63,19 @@ class SuperBallParams:
     initial_motor_angle: float = 7.5
 
     # --- safety (Section IV.A) ----------------------------------------------------
-    #: N, limit for the safe-action set.  The hardware's limit is 250 N, but in this model the
-    #: most relaxed setting (every action -1) already carries 233 N and no uniformly sampled
-    #: setting of 40,000 stays under 250 N (smallest largest-tension 291 N), so the default is
-    #: NTRT's 400 N motor tension cap (about 25 % of settings pass); 250 N is a replace() away.
-    safe_tension_limit: float = 400.0
+    #: N, the hardware's safety limit, used for the safe-action set.
+    safe_tension_limit: float = 250.0
 
     @property
     def rod_mass(self) -> float:
         """kg; NTRT's solid cylinder, about 2.59 kg."""
         return self.rod_density * math.pi * self.rod_radius**2 * self.rod_length
+
+    @property
+    def passive_rest_length(self) -> float:
+        """m, anchor to anchor: NTRT's build rule, nominal length less pretension / stiffness."""
+        nominal = geometry.nominal_anchor_lengths(self.rod_length, self.rod_radius)
+        return float(nominal.mean()) - self.passive_pretension / self.passive_stiffness
 
     @property
     def motor_speed(self) -> float:

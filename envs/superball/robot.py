@@ -5,7 +5,8 @@ motor per end cap.  The cables are not PyBullet objects: every physics step the 
 six rod states and the compiled kernel of :mod:`envs.superball.kernel` (the math of
 :class:`~envs.superball.cables.CableNetwork`) computes all 24 tension-only spring-damper forces;
 the robot applies, per rod, one net force at the centre of mass and one torque (12 PyBullet
-calls instead of 48).
+calls instead of 48).  The cables end on the rods' surfaces, as NTRT attaches them, so their
+torques also hold each rod's spin about its own axis.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ if TYPE_CHECKING:
 
 __all__ = ["SuperBallRobot", "cable_tension"]
 
-_EZ = np.array([0.0, 0.0, 1.0])
 _physics_step = kn.physics_step  # module-level name: one lookup less in the hot path
 _TORQUE, _CENTRE = g.N_RODS, 2 * g.N_RODS  # first torque and centre rows of the wrenches
 _CLEAR_HEIGHT = 100.0  # m: lift that takes every rod clear of the terrain and of other robots
@@ -36,10 +36,10 @@ _ROD_SPACING = 5.0  # m, extra lift per rod: clear of each other too (> a rod's 
 def _check_params(p: SuperBallParams) -> None:
     """Reject physically meaningless parameters, naming the field and its value."""
     positive = ("rod_length", "rod_radius", "rod_density", "passive_stiffness",
-                "actuated_stiffness", "passive_rest_length", "spool_rest_length",
-                "spool_length_per_rad", "cable_speed", "tension_cap")
+                "actuated_stiffness", "spool_rest_length", "spool_length_per_rad",
+                "cable_speed", "tension_cap", "passive_rest_length")
     non_negative = ("rod_friction", "ground_friction", "rolling_friction", "restitution",
-                    "cable_damping")
+                    "cable_damping", "rod_spin_damping", "passive_pretension")
     for name in positive + non_negative:
         value = getattr(p, name)
         if not np.isfinite(value) or value < 0 or (name in positive and value == 0):
@@ -54,21 +54,11 @@ def _check_params(p: SuperBallParams) -> None:
     if not p.spool_min_angle <= p.initial_motor_angle <= p.spool_max_angle:
         raise ValueError(f"params.initial_motor_angle {p.initial_motor_angle} is outside the "
                          f"spool range [{p.spool_min_angle}, {p.spool_max_angle}]")
+    if not 0 < p.rod_radius < 0.25 * p.rod_length:
+        raise ValueError(f"params.rod_radius {p.rod_radius} must be below a quarter of "
+                         f"rod_length {p.rod_length} (the anchors sit on the rod surface)")
     if p.angle_to_rest_length(p.spool_max_angle) <= 0:
         raise ValueError("params give a non-positive rest length at spool_max_angle")
-
-
-def _quaternion_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) rotating unit vector ``u`` onto unit vector ``v``."""
-    w = 1.0 + float(u @ v)
-    if w < 1e-12:  # opposite vectors: rotate by pi about any axis normal to u
-        axis = np.cross(u, [1.0, 0.0, 0.0])
-        if np.linalg.norm(axis) < 1e-6:
-            axis = np.cross(u, [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
-        return np.array([*axis, 0.0])
-    q = np.array([*np.cross(u, v), w])
-    return q / np.linalg.norm(q)
 
 
 class SuperBallRobot:
@@ -137,14 +127,7 @@ class SuperBallRobot:
             ids.append(body)
         return ids
 
-    @staticmethod
-    def _poses_from_nodes(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rod centres (6, 3) and quaternions (6, 4) whose local z runs end 0 -> end 1."""
-        ends0, ends1 = nodes[g.RODS[:, 0]], nodes[g.RODS[:, 1]]
-        axes = ends1 - ends0
-        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-        quats = np.array([_quaternion_between(_EZ, a) for a in axes])
-        return 0.5 * (ends0 + ends1), quats
+    _poses_from_nodes = staticmethod(g.rod_poses_from_nodes)
 
     @property
     def body_ids(self) -> tuple[int, ...]:
@@ -274,12 +257,12 @@ class SuperBallRobot:
 
     def cable_lengths(self) -> np.ndarray:
         """Current cable lengths (24,) m, actuated first."""
-        return self._net.cables(self._net.stacked(self._read()))[1]
+        return self._net.cables(self._read())[1]
 
     def cable_tensions(self) -> np.ndarray:
         """Cable tensions (24,) N at the current state by the cable law (:func:`cable_tension`,
         damping at the current rates), actuated first; >= 0, 0 when slack."""
-        _, length, rate = self._net.cables(self._net.stacked(self._read()))
+        _, length, rate = self._net.cables(self._read())
         return cable_tension(length, rate, self._rest, self._net.stiffness, self._net.damping)
 
     def state(self) -> np.ndarray:
@@ -332,7 +315,13 @@ class SuperBallRobot:
         self, nodes: np.ndarray, node_velocities: np.ndarray | None = None
     ) -> None:
         """Put the rods at the poses given by their end positions (12, 3) (rod lengths are
-        taken from the rods, not from ``nodes``) with optional node velocities (12, 3)."""
+        taken from the rods, not from ``nodes``) with optional node velocities (12, 3).
+
+        Nodes do not fix a rod's spin about its own axis, and the cable anchors sit on the
+        rod surface: each rod takes the spin of its built frame
+        (:func:`~envs.superball.geometry.rod_poses_from_nodes`) and no spin rate.  To move a
+        robot without losing its spins use :meth:`set_rod_poses`.
+        """
         nodes = np.asarray(nodes, dtype=np.float64)
         if nodes.shape != (g.N_NODES, 3) or not np.isfinite(nodes).all():
             raise ValueError(f"nodes must be a finite (12, 3) array, got shape {nodes.shape}")
@@ -348,6 +337,27 @@ class SuperBallRobot:
             axes /= np.linalg.norm(axes, axis=1, keepdims=True)
             # w = a x (v1 - v0) / (2h): the spin about the axis is not observable from nodes
             ang = np.cross(axes, e1 - e0) / (2.0 * self._h)
+        self.set_rod_poses(centres, quats, lin, ang)
+
+    def set_rod_poses(
+        self,
+        centres: np.ndarray,
+        quats: np.ndarray,
+        lin: np.ndarray | None = None,
+        ang: np.ndarray | None = None,
+    ) -> None:
+        """Put the rods at centres (6, 3) m and orientations (6, 4) (quaternions xyzw), with
+        optional linear (6, 3) m/s and angular (6, 3) rad/s velocities (default at rest)."""
+        centres = np.asarray(centres, dtype=np.float64)
+        quats = np.asarray(quats, dtype=np.float64)
+        if centres.shape != (g.N_RODS, 3) or quats.shape != (g.N_RODS, 4):
+            raise ValueError(f"rod poses must be (6, 3) centres and (6, 4) quaternions, got "
+                             f"{centres.shape} and {quats.shape}")
+        if not (np.isfinite(centres).all() and np.isfinite(quats).all()):
+            raise ValueError("rod poses must be finite")
+        quats = quats / np.linalg.norm(quats, axis=1, keepdims=True)
+        lin = np.zeros((g.N_RODS, 3)) if lin is None else np.asarray(lin, dtype=np.float64)
+        ang = np.zeros((g.N_RODS, 3)) if ang is None else np.asarray(ang, dtype=np.float64)
         c = self._client
         self._rows_version = -1  # teleported: the cached read is stale
         for i, body in enumerate(self._body_ids):
@@ -383,9 +393,9 @@ class SuperBallRobot:
             self.params, self.world.physics_dt, float(np.linalg.norm(self.world.gravity)),
             int(face), tuple(theta.tolist()),
         )
-        nodes = place_configuration(eq, self.world, xy)
+        centres, quats = place_configuration(eq, self.world, xy)
         self.drop_contacts()
-        self.set_node_configuration(nodes)
+        self.set_rod_poses(centres, quats)
         self.reset_motors(theta)
 
     def drop_contacts(self) -> None:
