@@ -1,12 +1,15 @@
-"""How the hand-engineered punctuated rolling gait was tuned, re-runnable.
+"""How the hand-engineered punctuated rolling gait was tuned, and what it does, re-runnable.
 
-1. Helper motors: from rest on each ring face, contract the face's cable together with each
-   other motor for 3 s, relax for 4 s, and keep the motors after which SUPERball rests on the
-   next ring face (all three of its nodes lowest); the one with the most progress along +x is
-   the face's helper (``HELPER_MOTORS``).
+The gait pulls the ground face's one actuated cable to NTRT's 45 rad and relaxes it
+(:mod:`sb3_mdgps.baselines.hand_engineered`).
+
+1. Pull angle: from rest on each ring face, the face's cable pulled to 40-45 rad for 3 s, then
+   relaxed for 3 s: which angles tip SUPERball onto the next ring face.
 2. Timing: a grid of (contract, relax) seconds, 60 s from face 0, on the normal and the heavy
-   robot (half cable speed); forward flops, longest wait for one, distance.
-3. The chosen timing (``DEFAULT_TIMING``) for 60 s from every ring face.
+   robot (half cable speed): distance and forward flops.
+3. The chosen timing (``DEFAULT_TIMING``) for 60 s from every ring face, on flat ground, up
+   the 0.1 rad slope and with the failed end cap: distance, the fastest spin of a rod about
+   its own axis, how far the pivot end cap of each flop slides, and the largest tension.
 
 Run: ``python benchmarks/tune_hand_engineered.py`` (about 3 min on one core). Writes
 ``benchmarks/results/hand_engineered_tuning.json`` and ``.md``.
@@ -23,155 +26,143 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers SuperBall-v0)
+from envs.superball import geometry as g
 from envs.superball.env import CONTROL_DT
-from sb3_mdgps.baselines.base import OPEN_LOOP_ENV_KWARGS
-from sb3_mdgps.baselines.faces import (
-    RING_FACE_MOTORS,
-    RING_FACE_NODES,
-    ground_ring_face,
-    ring_progress,
-)
+from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, RING_FACE_NODES, ground_ring_face
 from sb3_mdgps.baselines.hand_engineered import (
     DEFAULT_TIMING,
-    HELPER_MOTORS,
+    GAIT_ENV_KWARGS,
+    RESET_ACTION,
     GaitTiming,
     PunctuatedRollingAgent,
 )
-from sb3_mdgps.evaluation.harness import rollout
 
 RESULTS = Path(__file__).parent / "results"
-CONTRACT_GRID_S = (1.5, 2.0, 2.5, 3.0, 3.5)
-RELAX_GRID_S = (0.3, 0.5, 1.0, 2.0)
+PULL_ANGLES = (40.0, 41.0, 43.0, 45.0)
+CONTRACT_GRID_S = (1.5, 2.0, 2.5, 3.0)
+RELAX_GRID_S = (0.3, 0.5, 1.0)
 SECONDS = 60.0
+SCENARIOS = ("normal", "uphill", "end_cap_failure")
 
 
-def _env(robot: str = "normal") -> gym.Env:
-    return gym.make("SuperBall-v0", max_episode_steps=100_000, robot=robot, **OPEN_LOOP_ENV_KWARGS)
+def _env(scenario: str = "normal") -> gym.Env:
+    return gym.make("SuperBall-v0", max_episode_steps=100_000, scenario=scenario,
+                    **GAIT_ENV_KWARGS)
 
 
-def helper_search(env: gym.Env) -> list[dict]:
-    """Step 1: for every face, every motor that flops it onto the next ring face."""
-    pull, rest = round(3.0 / CONTROL_DT), round(4.0 / CONTROL_DT)
+def pull_search(env: gym.Env) -> list[dict]:
+    """Step 1: for every face and pull angle, whether the robot lands on the next face."""
     rows = []
     for face in range(6):
-        target = set(RING_FACE_NODES[(face + 1) % 6].tolist())
-        for extra in range(12):
-            if extra == RING_FACE_MOTORS[face]:
-                continue
+        for theta in PULL_ANGLES:
             _, info = env.reset(seed=0, options={"face": face})
             start = info["com"]
-            action = -np.ones(12, dtype=np.float32)
-            action[[RING_FACE_MOTORS[face], extra]] = 1.0
-            for k in range(pull + rest):
-                _, _, _, _, info = env.step(action if k < pull else -np.ones(12, np.float32))
-            z = info["state"][:36].reshape(12, 3)[:, 2]
-            landed = set(np.argsort(z)[:3].tolist())
-            rows.append(
-                {
-                    "face": face,
-                    "extra_motor": extra,
-                    "lands_on_next_face": landed == target,
-                    "lowest_nodes": sorted(landed),
-                    "dx": float(info["com"][0] - start[0]),
-                    "dy": float(info["com"][1] - start[1]),
-                }
-            )
+            action = np.full(12, RESET_ACTION, dtype=np.float32)
+            action[RING_FACE_MOTORS[face]] = 2.0 * theta / 45.0 - 1.0
+            rest = np.full(12, RESET_ACTION, dtype=np.float32)
+            for k in range(60):
+                _, _, _, _, info = env.step(action if k < 30 else rest)
+            landed = int(ground_ring_face(info["state"][None])[0])
+            rows.append({"face": face, "pull_rad": theta,
+                         "lands_on_next_face": landed == (face + 1) % 6,
+                         "dx": float(info["com"][0] - start[0]),
+                         "max_tension": info["max_tension"]})
     return rows
 
 
 def gait_run(env: gym.Env, timing: GaitTiming, face: int) -> dict:
+    """60 s of the gait from ``face``: distance, flops, spin, pivot slide, tensions."""
     agent = PunctuatedRollingAgent(timing)
-    n = round(SECONDS / CONTROL_DT)
-    run = rollout(agent, env, n, seed=0, condition=face)
-    flops, wait = ring_progress(ground_ring_face(run.states), CONTROL_DT)
-    d = run.com_path[-1] - run.com_path[0]
-    return {
-        "contract_s": timing.contract_s,
-        "relax_s": timing.relax_s,
-        "face": face,
-        "distance": float(d[0]),
-        "sideways": float(d[1]),
-        "flops": flops,
-        "max_wait_s": wait,
-        "max_tension": run.max_tension,
-    }
+    robot = env.unwrapped.robot
+    obs, info = env.reset(seed=0, options={"face": face})
+    start = info["com"]
+    state, faces, spin, tension, slides = None, [face], 0.0, [], []
+
+    def pivot_of(f: int) -> int:
+        # the flop from ring face f to the next one turns about a node both faces hold
+        both = set(RING_FACE_NODES[f].tolist()) & set(RING_FACE_NODES[(f + 1) % 6].tolist())
+        return min(both)
+
+    pivot = pivot_of(face)
+    pivot_at = robot.node_positions()[pivot, :2].copy()
+    for k in range(round(SECONDS / CONTROL_DT)):
+        action, state = agent.predict(obs, state, np.array([k == 0]))
+        obs, _, _, _, info = env.step(action)
+        nodes = robot.node_positions()
+        axes = nodes[g.RODS[:, 1]] - nodes[g.RODS[:, 0]]
+        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+        spin = max(spin, float(np.abs((robot.rod_velocities()[1] * axes).sum(axis=1)).max()))
+        tension.append(float(robot.applied_tensions.max()))
+        now = int(ground_ring_face(info["state"][None])[0])
+        if now == (faces[-1] + 1) % 6:  # landed: how far did the pivot end cap slide?
+            slides.append(float(np.linalg.norm(nodes[pivot, :2] - pivot_at)))
+            pivot = pivot_of(now)
+            pivot_at = nodes[pivot, :2].copy()
+        if now != faces[-1] and now >= 0:
+            faces.append(now)
+    d = info["com"] - start
+    flops = sum(1 for a, b in zip(faces, faces[1:], strict=False) if b == (a + 1) % 6)
+    return {"contract_s": timing.contract_s, "relax_s": timing.relax_s, "face": face,
+            "distance": float(d[0]), "sideways": float(d[1]), "flops": flops,
+            "max_spin_rad_s": spin, "max_tension": max(tension),
+            "mean_tension_peak": float(np.mean(tension)),
+            "max_pivot_slide_m": max(slides) if slides else 0.0}
 
 
 def main() -> None:
     t0 = time.perf_counter()
     env = _env()
-    helpers = helper_search(env)
-    best = []
-    for face in range(6):
-        ok = [r for r in helpers if r["face"] == face and r["lands_on_next_face"]]
-        best.append(max(ok, key=lambda r: r["dx"])["extra_motor"] if ok else None)
-    print("helper motors found:", best, " in use:", HELPER_MOTORS.tolist())
-    for r in helpers:
-        if r["dx"] > 0.05:
-            print(f"  face {r['face']} + motor {r['extra_motor']:2d}: dx {r['dx']:+.2f} "
-                  f"dy {r['dy']:+.2f} m, lands on next face: {r['lands_on_next_face']}")
-
+    pulls = pull_search(env)
+    for theta in PULL_ANGLES:
+        ok = [r["face"] for r in pulls if r["pull_rad"] == theta and r["lands_on_next_face"]]
+        print(f"pull to {theta:.0f} rad: flops from faces {ok}")
     grid = {}
     for robot in ("normal", "heavy"):
-        renv = env if robot == "normal" else _env(robot)
-        grid[robot] = [
-            gait_run(renv, GaitTiming(c, r), 0) for c in CONTRACT_GRID_S for r in RELAX_GRID_S
-        ]
+        renv = env if robot == "normal" else _env("heavy")
+        grid[robot] = [gait_run(renv, GaitTiming(c, r), 0)
+                       for c in CONTRACT_GRID_S for r in RELAX_GRID_S]
         if renv is not env:
             renv.close()
-        print(f"timing grid, {robot} robot, {SECONDS:.0f} s from face 0:")
-        for g in grid[robot]:
-            print(f"  contract {g['contract_s']:.1f} s relax {g['relax_s']:.1f} s: "
-                  f"{g['distance']:5.2f} m, {g['flops']:2d} flops, "
-                  f"max wait {g['max_wait_s']:.1f} s")
-
-    chosen = [gait_run(env, DEFAULT_TIMING, face) for face in range(6)]
     env.close()
-    dists = np.array([c["distance"] for c in chosen])
-    print(f"chosen timing {DEFAULT_TIMING}: {SECONDS:.0f} s from each face:")
-    for c in chosen:
-        print(f"  face {c['face']}: {c['distance']:.2f} m, {c['flops']} flops, "
-              f"max wait {c['max_wait_s']:.1f} s, max tension {c['max_tension']:.0f} N")
-    print(f"  mean {dists.mean():.2f} +- {dists.std():.2f} m (paper, NTRT: 10.27 m)")
+    chosen = {}
+    for scenario in SCENARIOS:
+        senv = _env(scenario)
+        chosen[scenario] = [gait_run(senv, DEFAULT_TIMING, face) for face in range(6)]
+        senv.close()
+        dists = np.array([c["distance"] for c in chosen[scenario]])
+        print(f"{scenario}: {dists.round(2).tolist()} m, mean {dists.mean():.2f}; max spin "
+              f"{max(c['max_spin_rad_s'] for c in chosen[scenario]):.1f} rad/s, pivot slide "
+              f"{max(c['max_pivot_slide_m'] for c in chosen[scenario]):.3f} m, max tension "
+              f"{max(c['max_tension'] for c in chosen[scenario]):.0f} N")
 
     RESULTS.mkdir(exist_ok=True)
-    doc = {
-        "helper_search": helpers,
-        "helpers_found": best,
-        "helpers_in_use": HELPER_MOTORS.tolist(),
-        "timing_grid": grid,
-        "chosen_timing": dataclasses.asdict(DEFAULT_TIMING),
-        "chosen_runs": chosen,
-        "wall_s": time.perf_counter() - t0,
-    }
+    doc = {"pull_search": pulls, "timing_grid": grid,
+           "chosen_timing": dataclasses.asdict(DEFAULT_TIMING), "chosen_runs": chosen,
+           "wall_s": time.perf_counter() - t0}
     (RESULTS / "hand_engineered_tuning.json").write_text(json.dumps(doc, indent=2) + "\n")
-    lines = [
-        "# Hand-engineered gait tuning (benchmarks/tune_hand_engineered.py)",
-        "",
-        f"Helper motors found {best}, in use {HELPER_MOTORS.tolist()}.",
-        "",
-        f"Timing grid, {SECONDS:.0f} s from face 0 (distance m / forward flops / longest wait s):",
-        "",
-        "| contract s | relax s | normal | heavy |",
-        "|---:|---:|---:|---:|",
-    ]
+    lines = ["# Hand-engineered gait tuning (benchmarks/tune_hand_engineered.py)", "",
+             "One cable a flop, pulled to NTRT's 45 rad (command_range='motor').", "",
+             "| pull (rad) | faces that flop |", "|---:|---|"]
+    for theta in PULL_ANGLES:
+        ok = [r["face"] for r in pulls if r["pull_rad"] == theta and r["lands_on_next_face"]]
+        lines.append(f"| {theta:.0f} | {ok} |")
+    lines += ["", f"Timing grid, {SECONDS:.0f} s from face 0 (distance m / forward flops):", "",
+              "| contract s | relax s | normal | heavy |", "|---:|---:|---:|---:|"]
     for g_n, g_h in zip(grid["normal"], grid["heavy"], strict=True):
-        lines.append(
-            f"| {g_n['contract_s']:.1f} | {g_n['relax_s']:.1f} | "
-            f"{g_n['distance']:.2f} / {g_n['flops']} / {g_n['max_wait_s']:.1f} | "
-            f"{g_h['distance']:.2f} / {g_h['flops']} / {g_h['max_wait_s']:.1f} |"
-        )
-    lines += [
-        "",
-        f"Chosen: contract {DEFAULT_TIMING.contract_s} s, relax {DEFAULT_TIMING.relax_s} s; "
-        f"{SECONDS:.0f} s from each ring face: "
-        + ", ".join(f"{c['distance']:.2f}" for c in chosen)
-        + f" m (mean {dists.mean():.2f} m; paper 10.27 m in NTRT).",
-        "",
-    ]
-    (RESULTS / "hand_engineered_tuning.md").write_text("\n".join(lines))
-    print(f"wrote {RESULTS / 'hand_engineered_tuning.json'} and .md "
-          f"({time.perf_counter() - t0:.0f} s)")
+        lines.append(f"| {g_n['contract_s']:.1f} | {g_n['relax_s']:.1f} | "
+                     f"{g_n['distance']:.2f} / {g_n['flops']} | "
+                     f"{g_h['distance']:.2f} / {g_h['flops']} |")
+    lines += ["", f"Chosen timing: contract {DEFAULT_TIMING.contract_s} s, relax "
+              f"{DEFAULT_TIMING.relax_s} s, {SECONDS:.0f} s from every ring face:", "",
+              "| scenario | face | distance m | flops | max spin rad/s | pivot slide m | "
+              "max tension N |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for scenario, runs in chosen.items():
+        for c in runs:
+            lines.append(f"| {scenario} | {c['face']} | {c['distance']:.2f} | {c['flops']} | "
+                         f"{c['max_spin_rad_s']:.1f} | {c['max_pivot_slide_m']:.3f} | "
+                         f"{c['max_tension']:.0f} |")
+    (RESULTS / "hand_engineered_tuning.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {RESULTS / 'hand_engineered_tuning.json'} ({time.perf_counter() - t0:.0f} s)")
 
 
 if __name__ == "__main__":

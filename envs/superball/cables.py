@@ -51,20 +51,21 @@ def motor_step(
     tension_cap: float,
     spool_length_per_rad: float,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray]:
     """The motor law for one physics step (NTRT's ``tgBasicActuator::moveMotors``), vectorised
-    over the 12 motors: new actuated rest lengths (m), motor velocities (rad/s) and targets (m).
+    over the 12 motors: new actuated rest lengths (m) and motor velocities (rad/s).
 
-    First the tension cap: where the target would carry more than ``tension_cap`` at the
-    cable's present length, ``k (L - target) > cap``, the target is lowered to
-    ``L - cap / k`` (and stays lowered until the next command), so an over-tensioned cable
-    pays out.  Then each rest length moves towards its target at ``cable_speed``; the spool
-    model ``L0 = L0(0) - spool theta`` turns the change into a motor velocity.
+    First the tension cap: where the commanded target would carry more than ``tension_cap``
+    at the cable's present length, ``k (L - target) > cap``, this step's target is
+    ``L - cap / k`` instead, so an over-tensioned cable pays out.  (NTRT's controllers hand
+    the command in again every step, so the lowered target lasts one step.)  Then each rest
+    length moves towards its target at ``cable_speed``; the spool model
+    ``L0 = L0(0) - spool theta`` turns the change into a motor velocity.
     """
     target = np.maximum(target, length - tension_cap / stiffness)
     step = cable_speed * dt
     delta = np.minimum(np.maximum(target - rest, -step), step)
-    return rest + delta, delta * (-1.0 / (spool_length_per_rad * dt)), target
+    return rest + delta, delta * (-1.0 / (spool_length_per_rad * dt))
 
 
 def rod_inertia(params: SuperBallParams) -> tuple[float, float]:

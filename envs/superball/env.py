@@ -54,6 +54,7 @@ OFF_TERRAIN_MARGIN = 1.0
 _RESET_OPTIONS = ("face", "condition", "snapshot")
 #: What ``info["state"]``'s velocities are (``SuperBallEnv(state_velocities=...)``).
 STATE_VELOCITIES = ("finite_difference", "instantaneous")
+COMMAND_RANGES = ("agent", "motor")
 
 
 class ActionProjector(Protocol):
@@ -115,6 +116,12 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             the simulator's at the control instant) or ``"finite_difference"`` (the paper's
             code: the mean velocities over the control period); see
             :mod:`envs.superball.state`.  The sensors read the instantaneous ones either way.
+        command_range: the motor angles the actions [-1, 1] span: ``"agent"`` (default) the
+            paper's agent clamp, ``params.motor_min_angle``..``motor_max_angle``
+            (7.5-40 rad); ``"motor"`` NTRT's whole spool range, ``spool_min_angle``..
+            ``spool_max_angle`` (0-45 rad), which the hand-engineered gait needs (one ring-face
+            cable pulled to 40 rad does not tip SUPERball, to 41-45 rad it does).  The reset
+            angles are the same either way.
         physics_dt: physics step (s); ``None`` takes the world's default.
         safe_actions: keep the cable tensions safe (Sec. IV.A; on by default, as in the
             paper's training and tests): an action whose static tensions exceed
@@ -153,6 +160,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         velocity_weight: float = DEFAULT_VELOCITY_WEIGHT,
         action_weight: float = DEFAULT_ACTION_WEIGHT,
         state_velocities: str = "instantaneous",
+        command_range: str = "agent",
         physics_dt: float | None = None,
         safe_actions: bool = True,
         action_projector: ActionProjector | None = None,
@@ -186,7 +194,15 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
                 raise ValueError(f"{name} must be a positive int, got {size!r}")
         self.render_mode = render_mode
         self._render_size = (render_width, render_height)
+        if command_range not in COMMAND_RANGES:
+            raise ValueError(
+                f"command_range must be one of {COMMAND_RANGES}, got {command_range!r}"
+            )
+        self.command_range = command_range
         self.params: SuperBallParams = ROBOTS[self.scenario.robot]
+        if command_range == "motor":
+            self.params = self.params.replace(motor_min_angle=self.params.spool_min_angle,
+                                              motor_max_angle=self.params.spool_max_angle)
         self.initial_faces = _check_initial_faces(initial_faces)
         self.n_conditions = len(self.initial_faces)
         self._cost = VelocityCost(velocity_weight=velocity_weight, action_weight=action_weight)

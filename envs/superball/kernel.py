@@ -134,16 +134,15 @@ def set_targets(theta: np.ndarray, motors: np.ndarray, consts: np.ndarray) -> bo
 @njit(cache=True)
 def motor_update(motors: np.ndarray, length: np.ndarray, consts: np.ndarray, dt: float) -> None:
     """The motor law of :func:`~envs.superball.cables.motor_step`, in place on ``motors``,
-    given the cables' present lengths ``length`` (24,): the tension cap lowers a target the
-    cable could not reach under ``tension_cap``, then the rest lengths move towards their
-    targets at the cable speed."""
+    given the cables' present lengths ``length`` (24,): for this step the tension cap lowers
+    a target the cable could not reach under ``tension_cap``, then the rest lengths move
+    towards their targets at the cable speed.  The commanded targets are kept."""
     step = consts[_SPEED] * dt
     vel_scale = -1.0 / (consts[_SPOOL] * dt)  # dL0 = -spool dtheta
     moved = False
     at_target = True
     for i in range(_NA):
         target = max(motors[_NC + i], length[i] - consts[_CAP] / consts[_K0 + i])
-        motors[_NC + i] = target
         rest = motors[i]
         delta = min(max(target - rest, -step), step)
         rest += delta

@@ -39,7 +39,9 @@ def _check_params(p: SuperBallParams) -> None:
                 "actuated_stiffness", "spool_rest_length", "spool_length_per_rad",
                 "cable_speed", "tension_cap", "passive_rest_length")
     non_negative = ("rod_friction", "ground_friction", "rolling_friction", "restitution",
-                    "cable_damping", "rod_spin_damping", "passive_pretension")
+                    "cable_damping", "rod_spin_damping")
+    if not np.isfinite(p.passive_pretension):
+        raise ValueError(f"params.passive_pretension must be finite, got {p.passive_pretension!r}")
     for name in positive + non_negative:
         value = getattr(p, name)
         if not np.isfinite(value) or value < 0 or (name in positive and value == 0):

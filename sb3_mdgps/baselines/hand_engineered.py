@@ -10,10 +10,12 @@ The controller is open loop except for one look at the 96-D state at the first s
 the start face (so it asks for ``observation_mode="state"``). Its clock lives in SB3's
 recurrent ``state``: ``(start_face (n_envs,), step (n_envs,))``.
 
-Our clamp of the cable range (the paper's agent clamp, rest lengths 0.59-0.88 m) is too short
-for the face's cable alone to tip the robot, so each flop also contracts one helper cable
-(:data:`HELPER_MOTORS`). The timing was tuned by hand in the simulator
-(see :data:`DEFAULT_TIMING`).
+One cable a flop, as the paper describes the gait.  The paper's clamp of the learning agent's
+commands (7.5-40 rad, rest lengths 0.59-0.88 m) stops just short of a flop: from rest on any
+ring face, the face's cable pulled to 40 rad does not tip SUPERball, to 41 rad it tips as it
+relaxes, to 43-45 rad while it pulls.  So the gait commands in NTRT's whole motor range
+(``command_range="motor"``, 0-45 rad): the face's cable to 45 rad, every other cable held at
+the reset angle (7.5 rad).  The timing was tuned in the simulator (see :data:`DEFAULT_TIMING`).
 """
 
 from __future__ import annotations
@@ -23,8 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from envs.superball.actions import motor_angles_to_action
 from envs.superball.env import CONTROL_DT
 from envs.superball.geometry import N_ACTUATED
+from envs.superball.params import NORMAL
 from sb3_mdgps.baselines.base import (
     OPEN_LOOP_ENV_KWARGS,
     AgentState,
@@ -32,20 +36,29 @@ from sb3_mdgps.baselines.base import (
 from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, face_clock
 
 
+#: The reset motor angle (7.5 rad) as an action of the motor range (0-45 rad): about -0.667.
+RESET_ACTION: float = float(motor_angles_to_action(
+    NORMAL.initial_motor_angle,
+    NORMAL.replace(motor_min_angle=NORMAL.spool_min_angle, motor_max_angle=NORMAL.spool_max_angle),
+))
+TUNED_CONTRACT_S, TUNED_RELAX_S = 2.5, 0.5
+
+
 @dataclass(frozen=True)
 class GaitTiming:
     """Timetable of one flop, in seconds and normalised actions ([-1, 1], +1 = contracted).
 
-    For ``contract_s`` the face's cable and its helper are commanded to ``contract_action``
-    (the motors reel in at their speed limit and then hold); for the following ``relax_s``
-    every cable is at ``relaxed_action`` while the robot tips, lands and settles; then the
-    next ring face starts.
+    Actions are in the env's ``command_range="motor"`` (0-45 rad).  For ``contract_s`` the
+    face's cable is commanded to ``contract_action`` (the motor reels in at its speed limit
+    and then holds); for the following ``relax_s`` it goes back to ``relaxed_action`` while
+    the robot tips, lands and settles; then the next ring face starts.  Every other cable
+    stays at ``relaxed_action``, the reset angle.
     """
 
     contract_s: float
     relax_s: float
     contract_action: float = 1.0
-    relaxed_action: float = -1.0
+    relaxed_action: float = RESET_ACTION
 
     def __post_init__(self) -> None:
         for name in ("contract_s", "relax_s"):
@@ -66,28 +79,23 @@ class GaitTiming:
         return self.contract_steps + round(self.relax_s / CONTROL_DT)
 
 
-#: Per ring face, the one extra motor contracted together with the face's own cable. With the
-#: paper's agent clamp (rest lengths 0.59-0.88 m) the face's cable alone cannot tip SUPERball;
-#: of the 11 other motors, this one (a cable of a fully actuated face that meets the ground
-#: face at one node) tips it onto the next ring face with the most progress along the heading
-#: (searched in the simulator: benchmarks/tune_hand_engineered.py).
-HELPER_MOTORS: np.ndarray = np.array([6, 10, 2, 0, 5, 9], dtype=np.int64)
+#: Hand-tuned timing (benchmarks/tune_hand_engineered.py, results in benchmarks/results/).
+DEFAULT_TIMING = GaitTiming(contract_s=TUNED_CONTRACT_S, relax_s=TUNED_RELAX_S)
 
-#: Hand-tuned timing (benchmarks/tune_hand_engineered.py, results in benchmarks/results/):
-#: the robot tips over as the cables relax, so a flop needs the full contraction first; the
-#: normal robot's motors need ~1.5 s for it, the heavy robot's (half speed) more: contracting
-#: for 1.5 s never flops the heavy robot, 2.0 s and more flop both. 2.5 s keeps a 1 s margin;
-#: relaxing 0.5 s lets the robot land. One flop per 3 s: 7.0 m in 60 s from every ring face.
-DEFAULT_TIMING = GaitTiming(contract_s=2.5, relax_s=0.5)
+#: The env options the gait runs with: the 96-D state (to find the start face), no noise,
+#: NTRT's whole motor range.  No safe-action projection: the safe set lives in the agent's
+#: command range; the gait's two settings (all at rest, one cable at 45 rad) are each below
+#: the 250 N limit in the static tension model (tests/evaluation/test_eval_baselines.py).
+GAIT_ENV_KWARGS: dict[str, Any] = {**OPEN_LOOP_ENV_KWARGS, "command_range": "motor",
+                                   "safe_actions": False}
 
 
 class PunctuatedRollingAgent:
     """Open-loop punctuated rolling over the ring faces, starting on the episode's face."""
 
-    def __init__(self, timing: GaitTiming = DEFAULT_TIMING, helpers: bool = True) -> None:
+    def __init__(self, timing: GaitTiming = DEFAULT_TIMING) -> None:
         self.timing = timing
-        self.helpers = helpers
-        self.env_kwargs: dict[str, Any] = dict(OPEN_LOOP_ENV_KWARGS)
+        self.env_kwargs: dict[str, Any] = dict(GAIT_ENV_KWARGS)
 
     def actions_at(self, start_face: np.ndarray, step: np.ndarray) -> np.ndarray:
         """Actions (n, 12) of the timetable at control step ``step`` from ``start_face``."""
@@ -99,8 +107,6 @@ class PunctuatedRollingAgent:
         pulling = phase < self.timing.contract_steps
         rows = np.flatnonzero(pulling)
         actions[rows, RING_FACE_MOTORS[face[pulling]]] = self.timing.contract_action
-        if self.helpers:
-            actions[rows, HELPER_MOTORS[face[pulling]]] = self.timing.contract_action
         return actions.astype(np.float32)
 
     def predict(

@@ -22,7 +22,7 @@ from sb3_mdgps.baselines import (
     train_sb3,
 )
 from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, RING_FACE_NODES
-from sb3_mdgps.baselines.hand_engineered import HELPER_MOTORS
+from sb3_mdgps.baselines.hand_engineered import RESET_ACTION
 
 
 def _rotation_to(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -68,9 +68,9 @@ def test_gait_timetable():
     for step, action in enumerate(seen):
         flop, phase = divmod(step, 5)
         face = (2 + flop) % 6
-        expected = np.full(12, -1.0)
-        if phase < 3:  # contract the face's cable and its helper, then relax all
-            expected[[RING_FACE_MOTORS[face], HELPER_MOTORS[face]]] = 1.0
+        expected = np.full(12, RESET_ACTION, dtype=np.float32)
+        if phase < 3:  # contract the face's one cable, then relax it
+            expected[RING_FACE_MOTORS[face]] = 1.0
         np.testing.assert_array_equal(action, expected, err_msg=f"step {step}")
 
 

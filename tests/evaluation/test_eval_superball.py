@@ -44,7 +44,7 @@ def test_gait_rolls_from_every_face_short(face):
 @pytest.mark.slow
 @pytest.mark.parametrize("face", range(6))
 def test_gait_rolls_from_every_face_for_a_minute(face):
-    _check_rolls(face, seconds=60.0, min_distance=5.0)
+    _check_rolls(face, seconds=60.0, min_distance=10.0)  # the paper: 10.27 m
 
 
 def test_ring_progress_counts_only_forward_flops():
