@@ -28,15 +28,20 @@ import numpy as np
 from envs.superball.geometry import N_ACTUATED
 from envs.superball.params import SuperBallParams
 
-FORMAT_VERSION = 1
+#: 2: tensions between the cables' surface anchors (version 1 modelled them on the rod axis).
+FORMAT_VERSION = 2
 
-#: The parameters the static tensions (and the action mapping) depend on.  Mass, friction,
-#: damping and motor speed do not enter, so e.g. the heavy robot shares the normal robot's set.
+#: The parameters the static tensions (and the action mapping) depend on: the rods and the
+#: anchors on their surface, the cables, the passive rest length (set by the pretension, see
+#: ``SuperBallParams.passive_rest_length``) and the motor range.  Mass, friction, damping and
+#: motor speed do not enter, so e.g. the heavy robot shares the normal robot's set.  All are
+#: fields of :class:`SuperBallParams`, so a set's parameters rebuild the robot it was made for.
 MODEL_PARAMS: tuple[str, ...] = (
     "rod_length",
+    "rod_radius",
     "passive_stiffness",
     "actuated_stiffness",
-    "passive_rest_length",
+    "passive_pretension",
     "spool_rest_length",
     "spool_length_per_rad",
     "motor_min_angle",

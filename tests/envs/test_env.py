@@ -470,7 +470,7 @@ def test_safe_actions_pass_safe_commands_and_move_unsafe_ones(make_env, checked_
         env.reset(options={"face": 0})
         plain.reset(options={"face": 0})
         *_, info = env.step(a.astype(np.float32))
-        safe = a[0] < 0  # the relaxed corner is safe (about 233 N), the contracted is not
+        safe = a[0] < 0  # the relaxed corner is safe (about 125 N), the contracted (426 N) not
         assert info["action_moved"] is (not safe)
         if safe:  # untouched: exactly the unprojected env's step
             np.testing.assert_array_equal(info["action_projected"], a)

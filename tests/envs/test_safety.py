@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from envs.safety import (
     SafeActionProjector,
@@ -21,12 +22,13 @@ from envs.safety.builder import partial_path
 from envs.safety.defaults import CACHE_ENV_VAR, default_cache_dir, default_set_path
 from envs.safety.safe_set import SafeSet
 from envs.superball.actions import action_to_motor_angles, action_to_rest_lengths
-from envs.superball.geometry import CABLES, N_ACTUATED, RODS, nominal_nodes
+from envs.superball.cables import POS, QUAT, CableNetwork
+from envs.superball.geometry import N_ACTUATED, RODS, nominal_nodes
 from envs.superball.params import HEAVY, NORMAL
 
-#: With the current parameters almost no setting stays below 250 N (see the builder's error),
-#: so the set-level tests use a limit that keeps about a quarter of the action space.
-LIMIT = 400.0
+#: The set-level tests use a limit that keeps about half of the action space (250 N, the
+#: robot's own limit, keeps about 3 %; see test_default_limit_keeps_a_few_percent).
+LIMIT = 300.0
 
 
 @pytest.fixture(scope="module")
@@ -44,73 +46,119 @@ def small_set() -> SafeSet:
     return build_safe_set(NORMAL, 40, tension_limit=LIMIT, seed=3, batch_size=128)
 
 
-def _cable_forces(nodes: np.ndarray, tensions: np.ndarray) -> np.ndarray:
-    """Net cable force (12, 3) on each node, from positions and tensions alone."""
-    v = nodes[CABLES[:, 1]] - nodes[CABLES[:, 0]]
-    f = tensions[:, None] * v / np.linalg.norm(v, axis=1, keepdims=True)
-    out = np.zeros_like(nodes)
-    np.add.at(out, CABLES[:, 0], f)
-    np.add.at(out, CABLES[:, 1], -f)
-    return out
+def _rod_rows(centres: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """CableNetwork's rod rows (6, 13) of rods at rest at the given poses."""
+    rows = np.zeros((6, 13))
+    rows[:, POS] = centres
+    rows[:, QUAT] = Rotation.from_matrix(rotations).as_quat()  # (x, y, z, w)
+    return rows
 
 
 # --- tension model -----------------------------------------------------------------------
 def test_equilibrium_balances_every_rod(model, random_actions):
-    """Static equilibrium of rigid rods: on each rod the two end forces are equal, opposite
-    and along the rod (zero net force, zero net torque), rods keep their length, and the
-    tensions are Hooke's law of the returned shape."""
-    eq = model.equilibrium(action_to_rest_lengths(random_actions, NORMAL))
-    assert eq.converged.all()
+    """Static equilibrium of rigid rods with the cables between their surface anchors, as the
+    dynamics (CableNetwork) measures them: zero net force and torque on every rod, the
+    network's tensions equal to the model's, rods rigid and of their length."""
     rest = model.rest_lengths(action_to_rest_lengths(random_actions, NORMAL))
-    stiff = np.r_[np.full(12, NORMAL.actuated_stiffness), np.full(12, NORMAL.passive_stiffness)]
-    for nodes, tens, r0 in zip(eq.nodes, eq.tensions, rest, strict=True):
-        a, b = nodes[RODS[:, 0]], nodes[RODS[:, 1]]
-        np.testing.assert_allclose(np.linalg.norm(a - b, axis=1), NORMAL.rod_length, rtol=1e-12)
-        f = _cable_forces(nodes, tens)
-        fa, fb = f[RODS[:, 0]], f[RODS[:, 1]]
-        np.testing.assert_allclose(fa + fb, 0.0, atol=1e-5)
-        axis = (a - b) / np.linalg.norm(a - b, axis=1, keepdims=True)
-        np.testing.assert_allclose(np.cross(fa, axis), 0.0, atol=1e-5)
-        # Rods are compressed: cables pull each end towards the other one.
-        assert np.all(np.einsum("rx,rx->r", fa, axis) < 0)
-        length = np.linalg.norm(nodes[CABLES[:, 1]] - nodes[CABLES[:, 0]], axis=1)
-        np.testing.assert_allclose(tens, stiff * np.maximum(length - r0, 0), atol=1e-9)
+    eq = model.equilibrium(rest[:, :N_ACTUATED])
+    assert eq.converged.all() and (eq.residual <= model.tol).all()
+    net = CableNetwork(NORMAL)
+    for k in range(len(rest)):
+        rot = eq.rotations[k]
+        np.testing.assert_allclose(rot @ rot.transpose(0, 2, 1), np.broadcast_to(np.eye(3),
+                                   (6, 3, 3)), atol=1e-12)
+        rows = _rod_rows(eq.centres[k], rot)
+        nodes = net.nodes(rows)[:, :3]
+        np.testing.assert_allclose(nodes, eq.nodes[k], atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(nodes[RODS[:, 0]] - nodes[RODS[:, 1]], axis=1),
+                                   NORMAL.rod_length, rtol=1e-12)
+        tension, wrench = net.wrenches(rows, rest[k], dt=1e-3)
+        np.testing.assert_allclose(tension, eq.tensions[k], atol=1e-9)
+        np.testing.assert_allclose(wrench[:12], 0.0, atol=1e-5)  # forces (N), torques (N m)
+        # The anchors are on the surface: a rod's cables also twist it about its own axis,
+        # and those torques balance too.
+        axes = rot[:, :, 2]
+        _, pos, _ = net.anchors(rows)
+        off_axis = pos - eq.centres[k][net.end_rod]
+        radial = off_axis - np.einsum("ckx,ckx->ck", off_axis, axes[net.end_rod])[..., None] \
+            * axes[net.end_rod]
+        np.testing.assert_allclose(np.linalg.norm(radial, axis=2), NORMAL.rod_radius,
+                                   rtol=1e-9)
 
 
 def test_equilibrium_is_an_energy_minimum(model):
-    """Small rigid motions of single rods only raise the elastic energy (a stable shape)."""
+    """Small rigid motions of single rods, spins about their own axes included, only raise the
+    elastic energy measured by CableNetwork (a stable shape)."""
     rest = model.rest_lengths(action_to_rest_lengths(np.full((1, 12), 0.3), NORMAL))[0]
     eq = model.equilibrium(rest[:N_ACTUATED])
-    stiff = np.r_[np.full(12, NORMAL.actuated_stiffness), np.full(12, NORMAL.passive_stiffness)]
+    net = CableNetwork(NORMAL)
 
-    def energy(nodes):
-        length = np.linalg.norm(nodes[CABLES[:, 1]] - nodes[CABLES[:, 0]], axis=1)
-        return 0.5 * np.sum(stiff * np.maximum(length - rest, 0) ** 2)
+    def energy(centres, rotations):
+        _, length, _ = net.cables(_rod_rows(centres, rotations))
+        return 0.5 * np.sum(net.stiffness * np.maximum(length - rest, 0) ** 2)
 
-    e0 = energy(eq.nodes)
+    e0 = energy(eq.centres, eq.rotations)
+    assert e0 == pytest.approx(model.energy(eq.centres[None], eq.rotations[None],
+                                            rest[None])[0], rel=1e-12)
     rng = np.random.default_rng(0)
-    for _ in range(50):
-        nodes = eq.nodes.copy()
+    for trial in range(60):
+        c, rot = eq.centres.copy(), eq.rotations.copy()
         r = rng.integers(6)
-        a, b = RODS[r]
-        c, half = 0.5 * (nodes[a] + nodes[b]), 0.5 * (nodes[a] - nodes[b])
-        w = rng.normal(size=3) * 1e-3
-        angle = np.linalg.norm(w)
-        k = w / angle
-        rot = (half * np.cos(angle) + np.cross(k, half) * np.sin(angle)
-               + k * (k @ half) * (1 - np.cos(angle)))
-        shift = rng.normal(size=3) * 1e-3
-        nodes[a], nodes[b] = c + shift + rot, c + shift - rot
-        assert energy(nodes) > e0
+        if trial % 3 == 0:  # pure spin about the rod's own axis
+            w = rot[r, :, 2] * rng.choice([-1.0, 1.0]) * 1e-3
+        else:
+            w = rng.normal(size=3) * 1e-3
+            c[r] += rng.normal(size=3) * 1e-3
+        rot[r] = Rotation.from_rotvec(w).as_matrix() @ rot[r]
+        assert energy(c, rot) > e0
+
+
+def test_gradient_and_hessian_match_finite_differences(model, random_actions):
+    """Away from equilibrium: the gradient is the energy's derivative along retracted steps,
+    the Hessian the gradient's (symmetrised), and the compiled Hessian the numpy one's."""
+    rest = model.rest_lengths(action_to_rest_lengths(random_actions[:3], NORMAL))
+    c, rot = model._initial_guess(rest)
+    c = c + np.random.default_rng(1).normal(size=c.shape) * 1e-2
+    grad, hess = model.gradient(c, rot, rest), model.hessian(c, rot, rest)
+    np.testing.assert_allclose(hess, model.hessian_reference(c, rot, rest), atol=1e-8)
+    np.testing.assert_allclose(hess, hess.transpose(0, 2, 1), atol=1e-8)
+    eps = 1e-6
+    g_fd, h_fd = np.empty_like(grad), np.empty_like(hess)
+    for i in range(36):
+        step = np.zeros((3, 36))
+        step[:, i] = eps
+        plus, minus = model.retract(c, rot, step), model.retract(c, rot, -step)
+        g_fd[:, i] = (model.energy(*plus, rest) - model.energy(*minus, rest)) / (2 * eps)
+        h_fd[:, :, i] = (model.gradient(*plus, rest) - model.gradient(*minus, rest)) / (2 * eps)
+    np.testing.assert_allclose(grad, g_fd, atol=1e-5 * np.abs(grad).max())
+    h_fd = 0.5 * (h_fd + h_fd.transpose(0, 2, 1))
+    np.testing.assert_allclose(hess, h_fd, atol=1e-7 * np.abs(hess).max())
+    # Along a random direction the energy's second difference is the Hessian's quadratic form
+    # (the geometric-stiffness term included: the retraction is the exponential map).
+    d = np.random.default_rng(2).normal(size=(3, 36))
+    e = 1e-4
+    second = (model.energy(*model.retract(c, rot, e * d), rest) - 2 * model.energy(c, rot, rest)
+              + model.energy(*model.retract(c, rot, -e * d), rest)) / e**2
+    np.testing.assert_allclose(second, np.einsum("bi,bij,bj->b", d, hess, d), rtol=1e-5)
+
+
+def test_warm_start_needs_about_two_newton_steps():
+    m = TensionModel(NORMAL, tol=1e-4)  # the builder's screening tolerance
+    acts = np.random.default_rng(8).uniform(-1, 1, size=(512, 12))
+    eq = m.equilibrium(action_to_rest_lengths(acts, NORMAL))
+    assert eq.converged.all()
+    assert eq.iterations.mean() < 2.6 and eq.iterations.max() <= 6
 
 
 def test_symmetric_setting_has_symmetric_tensions(model):
     """Equal actuated rest lengths: by the icosahedral symmetry actuated tensions take two
-    values and passive ones alternate; the fully relaxed setting is the least loaded."""
+    values and passive ones alternate; the fully relaxed setting is the least loaded, with a
+    mean near NTRT's rest tension (about 105 N)."""
     relaxed = model.action_tensions(-np.ones((1, 12)))[0]
     assert np.unique(relaxed[:12].round(6)).size == 2
     np.testing.assert_allclose(relaxed[12::2], relaxed[12], rtol=1e-9)
     np.testing.assert_allclose(relaxed[13::2], relaxed[13], rtol=1e-9)
+    assert 95.0 < relaxed.mean() < 120.0
     contracted = model.action_tensions(np.ones((1, 12)))[0]
     assert contracted.max() > relaxed.max()
 
@@ -124,11 +172,16 @@ def test_contracting_a_cable_raises_its_tension(model):
 
 def test_batch_matches_single_and_chunks(model, random_actions):
     rest = action_to_rest_lengths(random_actions[:5], NORMAL)
-    batch = model.equilibrium(rest).tensions
+    batch = model.equilibrium(rest)
     single = np.array([model.equilibrium(r).tensions for r in rest])
     chunked = TensionModel(NORMAL, chunk_size=2).equilibrium(rest).tensions
-    np.testing.assert_allclose(single, batch, atol=1e-6)
-    np.testing.assert_allclose(chunked, batch, atol=1e-6)
+    np.testing.assert_allclose(single, batch.tensions, atol=1e-6)
+    np.testing.assert_allclose(chunked, batch.tensions, atol=1e-6)
+    # The compiled single-setting path takes the same steps to the same tensions.
+    for r, t, its in zip(rest, batch.tensions, batch.iterations, strict=True):
+        t_one, res, its_one, ok = model.equilibrium_one(r)
+        assert ok and res <= model.tol and its_one == its
+        np.testing.assert_allclose(t_one, t, atol=1e-8)
 
 
 def test_model_rejects_bad_input(model):
@@ -138,35 +191,73 @@ def test_model_rejects_bad_input(model):
         model.equilibrium(np.full(12, np.nan))
     with pytest.raises(ValueError, match="> 0 m"):
         model.equilibrium(np.full(12, -0.1))
+    with pytest.raises(ValueError, match="non-finite"):
+        model.equilibrium_one(np.full(12, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        model.equilibrium_one(np.ones(11))
     with pytest.raises(ValueError, match="tol"):
         TensionModel(NORMAL, tol=0.0)
 
 
-def test_model_matches_pybullet_simulator(model):
-    """Settle random settings in the PyBullet robot with gravity off, starting from the
-    nominal icosahedron; its time-averaged tensions match the model's within 5 %."""
+def _settle_without_gravity(params, start, motor_angles, settle_s, average_s=1.0):
+    """The PyBullet robot placed by ``start(robot)``, motors at ``motor_angles``, settled for
+    ``settle_s`` without gravity: its tensions averaged over ``average_s``, its rest lengths."""
     from envs.superball.robot import SuperBallRobot
     from envs.superball.world import World
 
+    world = World(gravity_scale=0.0)
+    try:
+        robot = SuperBallRobot(world, params)
+        world.add_robot(robot)
+        start(robot)
+        robot.reset_motors(motor_angles)
+        if settle_s:
+            world.step_for(settle_s)
+        steps = int(round(average_s / world.physics_dt))
+        got = np.zeros(24)
+        for _ in range(steps):
+            world.step()
+            got += robot.cable_tensions() / steps
+        return got, robot.rest_lengths.copy(), robot.kinetic_energy()
+    finally:
+        world.close()
+
+
+def test_model_matches_pybullet_simulator(model):
+    """Settle random settings in the PyBullet robot (surface anchors) with gravity off,
+    starting from the nominal icosahedron; its time-averaged tensions match the model's to
+    within 1 N (0.3 % measured).  The motors' 400 N tension cap is lifted: the violent start
+    from the unstressed shape would otherwise pay cable out (it lengthened one by 0.28 m),
+    and the cap does not enter a static setting below it."""
     actions = np.concatenate(
         [-np.ones((1, 12)), np.random.default_rng(11).uniform(-1, 1, size=(3, 12))])
     expected = model.action_tensions(actions)
+    params = NORMAL.replace(tension_cap=1e6)
+    nodes = nominal_nodes(NORMAL.rod_length) + [0.0, 0.0, 20.0]
     for a, want in zip(actions, expected, strict=True):
-        world = World(gravity_scale=0.0)
-        try:
-            robot = SuperBallRobot(world)
-            world.add_robot(robot)
-            robot.set_node_configuration(nominal_nodes(NORMAL.rod_length) + [0.0, 0.0, 20.0])
-            robot.reset_motors(action_to_motor_angles(a, NORMAL))
-            world.step_for(4.0)
-            steps = int(round(1.0 / world.physics_dt))
-            got = np.zeros(24)
-            for _ in range(steps):
-                world.step()
-                got += robot.cable_tensions() / steps
-        finally:
-            world.close()
-        np.testing.assert_allclose(got, want, rtol=0.05)
+        got, rest, _ = _settle_without_gravity(
+            params, lambda robot: robot.set_node_configuration(nodes),
+            action_to_motor_angles(a, NORMAL), settle_s=5.0)
+        np.testing.assert_allclose(rest[:12], action_to_rest_lengths(a, NORMAL), atol=1e-12)
+        np.testing.assert_allclose(got, want, atol=1.0)
+
+
+def test_model_equilibrium_is_at_rest_in_pybullet(model):
+    """Placed at the model's equilibrium (rod poses, spins included), the PyBullet robot
+    without gravity stays there: its tensions keep the model's to within 1e-6 N."""
+    actions = np.concatenate(
+        [-np.ones((1, 12)), np.random.default_rng(12).uniform(-1, 1, size=(2, 12))])
+    eq = model.equilibrium(action_to_rest_lengths(actions, NORMAL))
+    zero = np.zeros((6, 3))
+    for k, a in enumerate(actions):
+        def place(robot, k=k):
+            robot.set_rod_poses(eq.centres[k] + [0.0, 0.0, 20.0],
+                                Rotation.from_matrix(eq.rotations[k]).as_quat(), zero, zero)
+
+        got, _, kinetic = _settle_without_gravity(NORMAL, place,
+                                                  action_to_motor_angles(a, NORMAL), settle_s=0.0)
+        np.testing.assert_allclose(got, eq.tensions[k], atol=1e-6)
+        assert kinetic < 1e-9
 
 
 # --- safe set ------------------------------------------------------------------------------
@@ -187,7 +278,7 @@ def test_build_keeps_exactly_the_safe_candidates(model):
     s = build_safe_set(NORMAL, 10, tension_limit=LIMIT, seed=5, batch_size=128)
     cand = sample_batch(5, 0, 128)
     safe = model.action_tensions(cand.astype(np.float64)).max(axis=1) < LIMIT
-    assert safe.sum() >= 10  # about a quarter of 128
+    assert safe.sum() >= 10  # about half of 128
     np.testing.assert_array_equal(s.actions, cand[safe][:10])
 
 
@@ -251,10 +342,13 @@ def test_corrupt_files_are_refused(tmp_path, small_set):
 
 def test_mismatched_parameters_are_refused(tmp_path, small_set):
     path = save_safe_set(tmp_path / "s.npz", small_set)
-    with pytest.raises(SafeSetError, match="passive_rest_length"):
-        load_safe_set(path, NORMAL.replace(passive_rest_length=1.0), LIMIT)
+    # The passive rest length follows from the pretension, the anchors from the rod radius.
+    with pytest.raises(SafeSetError, match="passive_pretension"):
+        load_safe_set(path, NORMAL.replace(passive_pretension=20.0), LIMIT)
+    with pytest.raises(SafeSetError, match="rod_radius"):
+        load_safe_set(path, NORMAL.replace(rod_radius=0.04), LIMIT)
     with pytest.raises(SafeSetError, match="tension_limit"):
-        load_safe_set(path, NORMAL, 300.0)
+        load_safe_set(path, NORMAL, 350.0)
     with pytest.raises(SafeSetError, match="tension_limit"):
         # Without an explicit limit, the params' own safe_tension_limit must match.
         load_safe_set(path, NORMAL.replace(safe_tension_limit=LIMIT + 1.0))
@@ -332,11 +426,26 @@ def test_check_decides_as_the_builder(check, small_set, model):
     _, kept, _ = screen(TensionModel(NORMAL, tol=SCREEN_TOL), cand, LIMIT)
     np.testing.assert_array_equal(check.is_safe(cand), kept)
     assert 0 < kept.sum() < kept.size
-    # The relaxed corner carries about 233 N, the contracted one more than the limit.
+    # One setting at a time (the compiled path) decides exactly as the batch.
+    np.testing.assert_array_equal([check.is_safe(c[None])[0] for c in cand], kept)
+    # The relaxed corner's largest tension is about 125 N, the contracted one's above the limit.
     t = check.max_tensions(np.array([-np.ones(12), np.ones(12)]))
-    assert t[0] == pytest.approx(233.5, abs=0.5) and t[1] > LIMIT
+    assert t[0] == pytest.approx(124.6, abs=0.5) and t[1] > LIMIT
     np.testing.assert_allclose(t, model.action_tensions(np.array([-np.ones(12), np.ones(12)]))
                                .max(axis=1), atol=1e-3)
+
+
+def test_default_limit_keeps_a_few_percent():
+    """At the robot's own 250 N limit (the hardware's) the set is not empty: about 3 % of
+    uniform settings pass, the relaxed corner among them, as NTRT's ~105 N rest tension and
+    ~190-235 N flop peaks suggest."""
+    assert NORMAL.safe_tension_limit == 250.0
+    s = build_safe_set(NORMAL, 10, seed=6, batch_size=1024)
+    assert len(s) == 10 and s.max_tensions.max() < 250.0
+    cand = TensionCheck(NORMAL)
+    frac = cand.is_safe(np.random.default_rng(0).uniform(-1, 1, size=(2048, 12))).mean()
+    assert 0.01 < frac < 0.06
+    assert cand.is_safe(-np.ones((1, 12)))[0] and not cand.is_safe(np.ones((1, 12)))[0]
 
 
 def test_safe_action_off_the_set_passes_untouched(checked, check, small_set):
