@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+import zipfile
 from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
@@ -120,6 +121,20 @@ def next_step_mult(
     new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
     new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
     return float(np.clip(step_mult * new_mult, *bounds))
+
+
+def _check_finite(name: str, value: Any, low: float, strict: bool = False) -> None:
+    """A finite real number >= ``low`` (> with ``strict``): an infinite step, ridge or
+    smoothing passes a plain comparison and then overflows or silently zeroes the gains."""
+    ok = (
+        not isinstance(value, (bool, np.bool_))
+        and isinstance(value, (int, float, np.integer, np.floating))
+        and math.isfinite(value)
+        and (value > low if strict else value >= low)
+    )
+    if not ok:
+        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {low:g}, "
+                         f"got {value!r}")
 
 
 def _is_policy_spec(policy: Any, aliases: dict[str, type[BasePolicy]]) -> bool:
@@ -257,21 +272,22 @@ class MDGPS(BaseAlgorithm):
         ):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
-        for name, value in (
-            ("init_var", init_var),
-            ("base_kl_step", base_kl_step),
-            ("min_step_mult", min_step_mult),
-            ("policy_prior_strength", policy_prior_strength),
+        for name, value, low in (
+            ("init_var", init_var, 0.0),
+            ("base_kl_step", base_kl_step, 0.0),
+            ("min_step_mult", min_step_mult, 0.0),
+            ("policy_prior_strength", policy_prior_strength, 0.0),
         ):
-            if not (isinstance(value, (int, float)) and value > 0):
-                raise ValueError(f"{name} must be > 0, got {value!r}")
-        reg = dynamics_regularization
-        if isinstance(reg, bool) or not (isinstance(reg, (int, float)) and reg >= 0):
-            raise ValueError(f"dynamics_regularization must be >= 0, got {reg!r}")
-        if not max_step_mult >= min_step_mult:
-            raise ValueError(
-                f"max_step_mult must be >= min_step_mult={min_step_mult}, got {max_step_mult!r}"
-            )
+            _check_finite(name, value, low, strict=True)
+        _check_finite("dynamics_regularization", dynamics_regularization, 0.0)
+        _check_finite("noise_smoothing", noise_smoothing, 0.0)
+        _check_finite("max_step_mult", max_step_mult, float(min_step_mult))
+        if not callable(learning_rate):
+            _check_finite("learning_rate", learning_rate, 0.0, strict=True)
+        for name, value in (("policy_lr_decay", policy_lr_decay), ("clip_actions", clip_actions),
+                            ("fit_applied_actions", fit_applied_actions)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {value!r}")
         if step_rule not in STEP_RULES:
             raise ValueError(f"step_rule must be one of {STEP_RULES}, got {step_rule!r}")
         if step_rule == "samples" and on_policy_from is None:
@@ -299,8 +315,6 @@ class MDGPS(BaseAlgorithm):
             isinstance(min_policy_var, (int, float)) and 0.0 <= min_policy_var < np.inf
         ):
             raise ValueError(f"min_policy_var must be a finite float >= 0, got {min_policy_var!r}")
-        if not noise_smoothing >= 0:
-            raise ValueError(f"noise_smoothing must be >= 0, got {noise_smoothing!r}")
         if on_policy_from is not None and (
             isinstance(on_policy_from, bool)
             or not isinstance(on_policy_from, int)
@@ -345,7 +359,10 @@ class MDGPS(BaseAlgorithm):
             self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
         ).to(self.device)
         if self._train_state is not None:
-            return  # loaded: keep controllers, priors, step sizes and the RNG as saved
+            # loaded: keep controllers, priors, step sizes and the RNG as saved
+            if self.env is not None:
+                self._check_conditions()
+            return
         if self.env is None:
             raise ValueError("MDGPS needs an environment to set up its local controllers")
         env = self._sampling_env()
@@ -389,14 +406,34 @@ class MDGPS(BaseAlgorithm):
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         super().set_env(env, force_reset)
-        env_ = self._sampling_env()
-        if self._train_state is not None and (
-            env_.unwrapped.n_conditions != self._train_state["n_conditions"]
-        ):
+        if self._train_state is not None:
+            self._check_conditions()
+
+    def _check_conditions(self) -> None:
+        """The env (given to ``set_env`` or ``load``) has the conditions the controllers
+        were trained on."""
+        n = self._sampling_env().unwrapped.n_conditions
+        if n != self._state["n_conditions"]:
             raise ValueError(
-                f"the new env has n_conditions={env_.unwrapped.n_conditions}, the model was "
-                f"trained with {self._train_state['n_conditions']}"
+                f"the new env has n_conditions={n}, the model was trained with "
+                f"{self._state['n_conditions']}"
             )
+
+    @classmethod
+    def load(cls, path: Any, env: GymEnv | None = None, **kwargs: Any) -> MDGPS:  # type: ignore[override]
+        """SB3's ``load``; a file that is not a whole MDGPS save (cut short while it was
+        written, or another algorithm's) is a clear ``ValueError``, and an env with another
+        number of conditions than the model's is refused."""
+        try:
+            model = super().load(path, env=env, **kwargs)
+        except (zipfile.BadZipFile, EOFError, AssertionError, KeyError) as exc:
+            raise ValueError(
+                f"{path} is not a whole MDGPS save ({type(exc).__name__}: {exc}); a file cut "
+                "short while it was written cannot be loaded"
+            ) from exc
+        if model._train_state is None:
+            raise ValueError(f"{path} holds no MDGPS training state (another algorithm's save?)")
+        return model
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
@@ -567,8 +604,14 @@ class MDGPS(BaseAlgorithm):
         state = self._state
         k = state["iteration"]
         callback.on_rollout_start()
+        # a stop inside the sampling goes back to here: the model is then the one at this
+        # boundary exactly, and continues (from a checkpoint too) as an uninterrupted run
+        start = (self.num_timesteps, state["rng"].bit_generator.state, list(self.ep_info_buffer))
         samples = self._collect(callback)
         if samples is None:
+            self.num_timesteps, state["rng"].bit_generator.state = start[0], start[1]
+            self.ep_info_buffer.clear()
+            self.ep_info_buffer.extend(start[2])
             return False
         callback.on_rollout_end()
         data = self._fit_models(samples)

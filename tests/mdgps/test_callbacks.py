@@ -42,8 +42,10 @@ def test_callback_returning_false_stops_training(fast_kwargs: dict) -> None:
     model = MDGPS("PointMass-v0", **fast_kwargs)
     cb = _Counter(stop_after=100)  # inside iteration 1's sampling
     model.learn(callback=cb)
-    assert model.num_timesteps == 100
-    assert model.iteration == 1  # iteration 1 was abandoned, its state untouched
+    # iteration 1 was abandoned and its state untouched: its 28 steps are not counted and
+    # the generator is back where the iteration started
+    assert model.num_timesteps == 72
+    assert model.iteration == 1
 
 
 def test_total_timesteps_counts_env_steps(fast_kwargs: dict) -> None:
