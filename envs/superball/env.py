@@ -11,7 +11,7 @@ The env also implements the MDGPS environment protocol (``n_conditions``, ``snap
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -245,6 +245,9 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         generator too, unless ``seed`` is given as well).  With neither, the face is drawn
         among ``initial_faces`` from the env's ``np_random``.
         """
+        self._check_open("reset")
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"reset options must be a dict or None, got {options!r}")
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - set(_RESET_OPTIONS))
@@ -281,6 +284,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Command the motors, simulate 0.1 s, and read the sensors."""
+        self._check_open("step")
         if self._observation is None:
             raise RuntimeError("call reset() before step()")
         a, targets = self._check_action(action)
@@ -371,6 +375,10 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._cost(X, U)
 
     # ------------------------------------------------------------------ helpers
+    def _check_open(self, method: str) -> None:
+        if self.world is None:
+            raise RuntimeError(f"{method}() after close(): make a new env")
+
     def _restore(self, snap: Any, keep_rng: bool) -> None:
         if not isinstance(snap, _EnvSnapshot):
             raise ValueError(

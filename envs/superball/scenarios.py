@@ -48,6 +48,7 @@ class Scenario:
             )
         if not (
             isinstance(self.gravity_scale, numbers.Real)
+            and not isinstance(self.gravity_scale, bool)
             and math.isfinite(self.gravity_scale)
             and self.gravity_scale > 0.0
         ):
@@ -65,11 +66,16 @@ class Scenario:
             )
         if not (
             isinstance(self.obs_noise, numbers.Real)
+            and not isinstance(self.obs_noise, bool)
             and math.isfinite(self.obs_noise)
             and self.obs_noise >= 0.0
         ):
             raise ValueError(f"obs_noise must be a finite fraction >= 0, got {self.obs_noise!r}")
-        if not (isinstance(self.obs_dropout, numbers.Real) and 0.0 <= self.obs_dropout < 1.0):
+        if not (
+            isinstance(self.obs_dropout, numbers.Real)
+            and not isinstance(self.obs_dropout, bool)
+            and 0.0 <= self.obs_dropout < 1.0
+        ):
             raise ValueError(
                 f"obs_dropout must be a probability in [0, 1), got {self.obs_dropout!r}"
             )
