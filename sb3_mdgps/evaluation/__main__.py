@@ -20,7 +20,9 @@ from sb3_mdgps.evaluation.table import Table, run_table
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sb3_mdgps.evaluation", description=__doc__)
-    p.add_argument("--models", type=Path, default=Path("models"), help="saved agents directory")
+    p.add_argument("--models", type=Path, default=None,
+                   help="saved agents directory (default: ./models if it exists; one given "
+                   "must exist)")
     p.add_argument("--out", type=Path, default=Path("results/table1"), help="output directory")
     p.add_argument("--trials", type=int, default=5, help="trials per cell (paper: 5)")
     p.add_argument("--seconds", type=float, default=60.0, help="seconds per trial (paper: 60)")
@@ -39,7 +41,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.models is not None and not args.models.is_dir():
+        parser.error(f"--models {args.models} is not a directory")
+    args.models = args.models or Path("models")
     specs = builtin_specs()
     if args.models.is_dir():
         if args.open_loop_from is not None:

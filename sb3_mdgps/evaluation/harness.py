@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -106,10 +107,20 @@ def control_dt(env: gym.Env) -> float:
     )
 
 
+def check_budget(
+    n_trials: int, seconds: float, names: tuple[str, str] = ("n_trials", "seconds")
+) -> None:
+    """An evaluation's trials (an integer >= 1) and seconds per trial (finite, > 0);
+    ``names``: what the caller calls them, for the error."""
+    if isinstance(n_trials, bool) or not isinstance(n_trials, numbers.Integral) or n_trials < 1:
+        raise ValueError(f"{names[0]} must be an integer >= 1, got {n_trials!r}")
+    if not (isinstance(seconds, numbers.Real) and math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"{names[1]} must be a finite number > 0, got {seconds!r}")
+
+
 def make_eval_env(scenario: EvalScenario, agent: Agent, seconds: float) -> tuple[gym.Env, int]:
     """Build the trial's env and the number of steps that make ``seconds``."""
-    if not (math.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"seconds must be a finite number > 0, got {seconds}")
+    check_budget(1, seconds)
     kwargs = merged_env_kwargs(scenario, agent)
     env = gym.make(scenario.env_id, **kwargs)
     n_steps = max(1, round(seconds / control_dt(env)))
@@ -239,8 +250,7 @@ def evaluate(
     Trial ``i`` starts on face ``faces[i % len(faces)]`` (default: every initial condition of
     the env in turn) with seed ``trial_seed(seed, i)``.
     """
-    if n_trials < 1:
-        raise ValueError(f"n_trials must be >= 1, got {n_trials}")
+    check_budget(n_trials, seconds)
     trials = tuple(
         run_trial(agent, scenario, i, seconds, seed, faces, agent_name, deterministic, env_id)
         for i in range(n_trials)
