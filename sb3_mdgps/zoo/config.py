@@ -181,6 +181,9 @@ def _schedule(key: str, value: Any, where: str) -> Any:
             start = float(value[4:])
         except ValueError:
             raise ConfigError(f"{where}: {key}: bad linear schedule {value!r}") from None
+        if not (math.isfinite(start) and start > 0):
+            raise ConfigError(f"{where}: {key}: a linear schedule must start at a finite "
+                              f"number > 0, got {value!r}")
         return LinearSchedule(start, 0.0, 1.0)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{where}: {key} must be a number or 'lin_<number>', got {value!r}")
@@ -279,6 +282,7 @@ def parse_config(algo: str, env_id: str, raw: Mapping[str, Any], source: str) ->
     normalize = _normalize(raw.get("normalize", False), info, algo, where)
     wrappers = _wrappers(raw.get("env_wrapper"), where)
 
+    _check_values(info, raw, where)
     algo_kwargs: dict[str, Any] = {}
     for key, value in raw.items():
         if key in ZOO_KEYS:
@@ -303,6 +307,20 @@ def parse_config(algo: str, env_id: str, raw: Mapping[str, Any], source: str) ->
         env_wrappers=wrappers,
         algo_kwargs=algo_kwargs,
     )
+
+
+def _check_values(info: AlgoInfo, raw: Mapping[str, Any], where: str) -> None:
+    """The algorithm's :attr:`~sb3_mdgps.zoo.algos.AlgoInfo.checks` of the values given
+    (a schedule ``"lin_<x>"`` on x)."""
+    for key, check in info.checks.items():
+        if key not in raw:
+            continue
+        value = raw[key]
+        if key in SCHEDULE_KEYS and isinstance(value, str):
+            continue  # _schedule checks "lin_<x>" and names any other string
+        problem = check(value)
+        if problem is not None:
+            raise ConfigError(f"{where}: {key} must be {problem}, got {raw[key]!r}")
 
 
 def is_plain(value: Any) -> bool:
