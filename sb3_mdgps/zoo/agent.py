@@ -15,7 +15,7 @@ from sb3_mdgps.baselines.base import AgentState, SB3Agent
 from sb3_mdgps.zoo.algos import get_algo
 from sb3_mdgps.zoo.config import parse_config
 from sb3_mdgps.zoo.environment import agent_env_kwargs
-from sb3_mdgps.zoo.runs import RunPaths
+from sb3_mdgps.zoo.runs import RunPaths, model_file_problem
 
 
 class ZooAgent(SB3Agent):
@@ -65,7 +65,7 @@ def load_run_agent(paths: RunPaths, checkpoint: int | str | None = None) -> ZooA
     config = parse_config(args["algo"], args["env"], yaml.safe_load(paths.config.read_text()),
                           str(paths.config))
     model_path, norm_path = model_files(paths, checkpoint)
-    model = get_algo(config.algo).cls.load(model_path, device="cpu")
+    model = load_model(get_algo(config.algo).cls, model_path, device="cpu")
     normalizer = None
     if config.normalize is not None and config.normalize.get("norm_obs", True):
         normalizer = load_vecnormalize(norm_path)
@@ -87,7 +87,25 @@ def model_files(paths: RunPaths, checkpoint: int | str | None = None) -> tuple[P
     else:
         model_path = paths.checkpoint(checkpoint)
         norm_path = paths.checkpoint(checkpoint, "vecnormalize_", "pkl")
-    if not model_path.is_file():
+    damage = model_file_problem(model_path)
+    if damage is not None:
         saved = paths.checkpoints()
-        raise FileNotFoundError(f"no model {model_path}; checkpoints at steps: {saved or 'none'}")
+        if isinstance(checkpoint, int):
+            raise FileNotFoundError(f"cannot load the model {model_path}: {damage}; "
+                                    f"checkpoints at steps: {saved or 'none'}")
+        hint = (f"; use a checkpoint instead: --load-checkpoint {saved[-1]} (checkpoints at "
+                f"steps: {saved}), or continue the run with train --resume"
+                if saved else "; the run has no checkpoints")
+        raise FileNotFoundError(
+            f"cannot load the model {model_path}: {damage} (the run was stopped before it "
+            f"was written, or killed while writing it){hint}"
+        )
     return model_path, norm_path
+
+
+def load_model(cls: type[BaseAlgorithm], path: Path, **kwargs: Any) -> BaseAlgorithm:
+    """``cls.load(path)``, refusing a model file that is not whole with the reason."""
+    damage = model_file_problem(path)
+    if damage is not None:
+        raise FileNotFoundError(f"model {path} cannot be loaded: {damage}")
+    return cls.load(path, **kwargs)

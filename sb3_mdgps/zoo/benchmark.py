@@ -22,14 +22,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch as th
-from threadpoolctl import threadpool_limits
 
 from sb3_mdgps.evaluation import evaluate
 from sb3_mdgps.zoo.config import build_config
 from sb3_mdgps.zoo.curves import AlgoSummary, Curve, markdown_curve_table, markdown_table
 from sb3_mdgps.zoo.plots import plot_learning_curves
-from sb3_mdgps.zoo.train import SUPERBALL_IDS, TrainOptions, eval_scenario, train
+from sb3_mdgps.zoo.runs import write_text
+from sb3_mdgps.zoo.train import SUPERBALL_IDS, TrainOptions, eval_scenario, limit_threads, train
 
 MANIFEST = "benchmark.json"
 #: s, SuperBall-v0's control step.
@@ -75,6 +74,7 @@ class BenchmarkSpec:
             env_kwargs=dict(self.env_kwargs), eval_freq=self.eval_freq,
             eval_trials=self.eval_trials, eval_seconds=self.eval_seconds,
             eval_seed=self.eval_seed, eval_scenario=self.scenario, verbose=0,
+            threads=self.threads,
         )
 
 
@@ -114,19 +114,14 @@ def run_benchmark(
         "runs": {algo: [] for algo in spec.algos},
     }
     started = time.perf_counter()
-    with threadpool_limits(limits=spec.threads):
-        threads_before = th.get_num_threads()
-        th.set_num_threads(spec.threads)
-        try:
-            manifest["reference"] = reference_distance(spec)
-            for seed in spec.seeds:
-                for algo in spec.algos:
-                    paths = train(spec.options(algo, seed, log_folder))
-                    manifest["runs"][algo].append(str(paths.root))
-                    manifest["elapsed_s"] = time.perf_counter() - started
-                    (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-        finally:
-            th.set_num_threads(threads_before)
+    with limit_threads(spec.threads):
+        manifest["reference"] = reference_distance(spec)
+        for seed in spec.seeds:
+            for algo in spec.algos:
+                paths = train(spec.options(algo, seed, log_folder))
+                manifest["runs"][algo].append(str(paths.root))
+                manifest["elapsed_s"] = time.perf_counter() - started
+                write_text(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     return summarize(out)
 
 

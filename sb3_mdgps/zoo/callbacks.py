@@ -9,9 +9,7 @@ and an evaluation there sees the policy the algorithm would act with next.
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,72 +18,83 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_mdgps.evaluation import EvalScenario, evaluate
 from sb3_mdgps.zoo.agent import ZooAgent
-from sb3_mdgps.zoo.runs import RunPaths
+from sb3_mdgps.zoo.runs import RunPaths, write_then_rename
 
 #: Arrays of ``evaluations.npz``: SB3's EvalCallback names plus the harness's extras.
 EVAL_KEYS = ("timesteps", "results", "ep_lengths", "walltime", "max_tension")
 
 
-def _write_then_rename(path: Path, write: Callable[[Path], Any]) -> None:
-    """Write ``path`` through a temporary file beside it (same suffix, which SB3's ``save``
-    keeps) renamed into place: a crash while writing leaves the previous file whole."""
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    write(tmp)
-    os.replace(tmp, path)
-
-
 class BoundaryCheckpointCallback(BaseCallback):
     """SB3's checkpoint files (model, replay buffer, VecNormalize) every ``save_freq`` env
     steps, taken at the first update boundary past each multiple, and at the end.  Only the
-    newest replay buffer is kept."""
+    newest replay buffer is kept.
+
+    :meth:`request_stop` (the runner's SIGINT/SIGTERM handler) ends training at the next env
+    step, and the checkpoint of the end is then written even with ``save_freq`` 0 (which
+    otherwise saves nothing): MDGPS goes back to its last iteration boundary when stopped
+    inside one, PPO and SAC stop where they are, so the checkpoint resumes either way.
+    """
 
     def __init__(self, save_freq: int, paths: RunPaths, save_replay_buffer: bool,
                  verbose: int = 0) -> None:
         super().__init__(verbose)
-        if save_freq < 1:
-            raise ValueError(f"save_freq must be >= 1, got {save_freq}")
+        if save_freq < 0:
+            raise ValueError(f"save_freq must be >= 0, got {save_freq}")
         self.save_freq = int(save_freq)
         self.paths = paths
         self.save_replay_buffer = bool(save_replay_buffer)
         self._last_saved = -1
+        self._next = 0
+        #: Why training was asked to stop (a signal's name), None while it runs on.
+        self.stop_reason: str | None = None
+
+    def request_stop(self, reason: str) -> None:
+        """End training at the next env step and checkpoint there."""
+        self.stop_reason = reason
 
     def _on_training_start(self) -> None:
         # (num_timesteps is the model's from here on; in _init_callback it is still 0)
         self._last_saved = self.num_timesteps
-        self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
+        self._set_next(self.num_timesteps)
+
+    def _set_next(self, steps: int) -> None:
+        self._next = (steps // self.save_freq + 1) * self.save_freq if self.save_freq else -1
 
     def save(self) -> Path:
-        # The model file is written last and renamed into place: a run killed while saving
-        # keeps its previous checkpoint as the newest complete one (resume looks for models).
+        # Each file is renamed into place and the model file comes last: a run killed while
+        # saving keeps its previous checkpoint as the newest complete one (resume looks for
+        # models).
         steps = self.num_timesteps
         model_path = self.paths.checkpoint(steps)
         replay_buffer = getattr(self.model, "replay_buffer", None)
         keep_buffer = self.save_replay_buffer and replay_buffer is not None
         if keep_buffer:
-            self.model.save_replay_buffer(self.paths.checkpoint(steps, "replay_buffer_", "pkl"))
+            write_then_rename(self.paths.checkpoint(steps, "replay_buffer_", "pkl"),
+                              self.model.save_replay_buffer)
         norm = self.model.get_vec_normalize_env()
         if norm is not None:
-            norm.save(str(self.paths.checkpoint(steps, "vecnormalize_", "pkl")))
-        _write_then_rename(model_path, self.model.save)
+            write_then_rename(self.paths.checkpoint(steps, "vecnormalize_", "pkl"),
+                              lambda tmp: norm.save(str(tmp)))
+        write_then_rename(model_path, self.model.save)
         if keep_buffer:  # a buffer holds the whole history (hundreds of MB): keep the newest
             for old in self.paths.checkpoints():
                 if old != steps:
                     self.paths.checkpoint(old, "replay_buffer_", "pkl").unlink(missing_ok=True)
         self._last_saved = steps
-        self._next = (steps // self.save_freq + 1) * self.save_freq
+        self._set_next(steps)
         if self.verbose:
             print(f"checkpoint at {steps} steps: {model_path}")
         return model_path
 
     def _on_rollout_start(self) -> None:
-        if self.num_timesteps >= self._next:
+        if self.save_freq and self.num_timesteps >= self._next:
             self.save()
 
     def _on_step(self) -> bool:
-        return True
+        return self.stop_reason is None
 
     def _on_training_end(self) -> None:
-        if self.num_timesteps != self._last_saved:
+        if (self.save_freq or self.stop_reason) and self.num_timesteps != self._last_saved:
             self.save()
 
 
@@ -107,7 +116,7 @@ def truncate_evaluations(evals: dict[str, np.ndarray], max_steps: int) -> dict[s
 
 def save_evaluations(path: Path, evals: dict[str, np.ndarray]) -> None:
     """Write ``evaluations.npz`` whole or not at all (the file is replaced atomically)."""
-    _write_then_rename(path, lambda tmp: np.savez(tmp, **evals))
+    write_then_rename(path, lambda tmp: np.savez(tmp, **evals))
 
 
 class HarnessEvalCallback(BaseCallback):
@@ -205,8 +214,8 @@ class HarnessEvalCallback(BaseCallback):
         # leaves half a best model
         if norm is not None:
             norm_path = self.best_model.with_name(self.best_model.stem + "_vecnormalize.pkl")
-            _write_then_rename(norm_path, lambda tmp: norm.save(str(tmp)))
-        _write_then_rename(self.best_model, self.model.save)
+            write_then_rename(norm_path, lambda tmp: norm.save(str(tmp)))
+        write_then_rename(self.best_model, self.model.save)
 
     def _on_rollout_start(self) -> None:
         if self.num_timesteps >= self._next:

@@ -36,7 +36,9 @@ def _train_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--eval-seconds", type=float, default=60.0)
     p.add_argument("--eval-seed", type=int, default=0)
     p.add_argument("--eval-scenario", default=None, help="Table I preset (default normal)")
-    p.add_argument("--save-freq", type=int, default=0, help="checkpoint every N env steps")
+    p.add_argument("--save-freq", type=int, default=None,
+                   help="checkpoint every N env steps (default: a tenth of the budget, at "
+                   "most 25,000; 0: only when interrupted)")
     p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"])
     p.add_argument("--device", default="cpu")
     p.add_argument("--verbose", type=int, default=1)
@@ -44,6 +46,13 @@ def _train_parser(sub: argparse._SubParsersAction) -> None:
                    help="continue run --exp-id (default: the latest) from its last checkpoint, "
                    "with the run's saved config.yml and args.yml (only -n may raise the budget)")
     p.add_argument("--exp-id", type=int, default=0, help="run id for --resume (0: latest)")
+    _add_threads(p, "the run's own (--resume), else 1")
+
+
+def _add_threads(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument("--threads", type=int, default=None,
+                   help=f"torch/BLAS threads (default: {default}, the fastest measured, "
+                   "benchmarks/results/threads.json)")
 
 
 def _add_run_selection(p: argparse.ArgumentParser, verb: str) -> None:
@@ -66,6 +75,7 @@ def _evaluate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="write the trials to this JSON file")
+    _add_threads(p, "1")
 
 
 def _benchmark_parser(sub: argparse._SubParsersAction) -> None:
@@ -141,10 +151,11 @@ def _pairs(items: list[str] | None, option: str) -> dict[str, str]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from sb3_mdgps.zoo.train import TrainOptions, resume, train
+    from sb3_mdgps.zoo.train import DEFAULT_THREADS, TrainOptions, resume, train
 
     if args.resume:
-        paths = resume(args.log_folder, args.algo, args.env, args.exp_id, args.n_timesteps)
+        paths = resume(args.log_folder, args.algo, args.env, args.exp_id, args.n_timesteps,
+                       threads=args.threads)
     else:
         options = TrainOptions(
             algo=args.algo, env=args.env, conf=args.conf, variant=args.variant,
@@ -155,6 +166,7 @@ def _train(args: argparse.Namespace) -> int:
             eval_seed=args.eval_seed, eval_scenario=args.eval_scenario,
             save_freq=args.save_freq, vec_env=args.vec_env, device=args.device,
             verbose=args.verbose,
+            threads=DEFAULT_THREADS if args.threads is None else args.threads,
         )
         paths = train(options)
     print(f"run folder: {paths.root}")
@@ -178,12 +190,17 @@ def _export(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from sb3_mdgps.zoo.evaluate import evaluate_run
+    from sb3_mdgps.zoo.train import DEFAULT_THREADS, limit_threads
 
     checkpoint = _checkpoint(args)
-    result = evaluate_run(
-        args.log_folder, args.algo, args.env, args.exp_id, checkpoint, args.scenario,
-        args.n_trials, args.seconds, args.seed, args.out,
-    )
+    threads = DEFAULT_THREADS if args.threads is None else args.threads
+    if threads < 1:
+        raise ConfigError(f"--threads must be an integer >= 1, got {threads}")
+    with limit_threads(threads):
+        result = evaluate_run(
+            args.log_folder, args.algo, args.env, args.exp_id, checkpoint, args.scenario,
+            args.n_trials, args.seconds, args.seed, args.out,
+        )
     for t in result.trials:
         print(f"trial {t.trial} (face {t.face}): {t.distance:.3f} m in {t.seconds:g} s")
     print(f"{result.agent} on {result.scenario}: {result.mean_distance:.3f} "
@@ -223,6 +240,8 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from sb3_mdgps.zoo.train import TrainingInterrupted
+
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser().parse_args(argv)
     try:
@@ -238,6 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, LiteralError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except TrainingInterrupted as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print("interrupted; continue a run from its last checkpoint with train --resume",
               file=sys.stderr)

@@ -6,6 +6,7 @@ building (and validating) the envs writes nothing.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,8 @@ import gymnasium as gym
 from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-from sb3_mdgps.zoo.config import RunConfig
+from sb3_mdgps.zoo.config import ConfigError, RunConfig
+from sb3_mdgps.zoo.runs import truncate_monitor
 
 VEC_ENVS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
 
@@ -30,6 +32,43 @@ class LateMonitor(Monitor):
             extra_keys=self.reset_keywords + self.info_keywords,
             override_existing=override_existing,
         )
+
+
+def check_env_id(env_id: str) -> None:
+    """A registered gymnasium id (``module:Env-v0`` imports ``module`` first), else a
+    :class:`ConfigError` listing the registered ones of the same name's family."""
+    module, _, name = env_id.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ConfigError(f"env {env_id!r}: cannot import {module!r} ({exc})") from None
+    try:
+        gym.spec(name)
+    except gym.error.Error as exc:
+        ours = sorted(k for k, spec in gym.registry.items()
+                      if str(spec.entry_point).startswith("envs."))
+        raise ConfigError(f"unknown env {env_id!r} ({exc}); this package registers "
+                          f"{', '.join(ours)}") from None
+
+
+def check_env_resets(env_id: str, kwargs: dict[str, Any]) -> tuple[gym.Env, dict[str, Any]]:
+    """``gym.make(env_id, **kwargs)`` reset on every initial condition it has (MDGPS's
+    ``n_conditions``; else once): a value the constructor accepts but the simulator cannot
+    start from is a :class:`ConfigError` now, not a crash in a run.  Returns the env (the
+    caller closes it) and the info of its first reset."""
+    try:
+        env = gym.make(env_id, **kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"cannot make {env_id} with {kwargs}: {exc}") from None
+    try:
+        _, first = env.reset(seed=0)
+        for c in range(int(getattr(env.unwrapped, "n_conditions", 0))):
+            env.reset(seed=0, options={"condition": c})
+    except (RuntimeError, ValueError, TypeError) as exc:
+        env.close()
+        raise ConfigError(f"{env_id} with {kwargs} cannot reset: {exc}") from None
+    return env, first
 
 
 def _env_factory(config: RunConfig, rank: int, seed: int | None) -> Callable[[], gym.Env]:
@@ -72,9 +111,17 @@ def make_vec_env(
     return venv
 
 
-def open_monitor_logs(venv: VecEnv, stem: Callable[[int], Path], resume: bool) -> None:
-    """Start each env's Monitor CSV ``stem(rank).monitor.csv`` (appending on resume)."""
+def open_monitor_logs(
+    venv: VecEnv, stem: Callable[[int], Path], resume_from: int | None = None
+) -> None:
+    """Start each env's Monitor CSV ``stem(rank).monitor.csv``; resuming from the checkpoint
+    at ``resume_from`` env steps (summed over the envs, which step in lockstep), each file is
+    first cut back to the episodes that had ended by then, and appended to."""
+    resume = resume_from is not None
     for rank in range(venv.num_envs):
+        path = Path(f"{stem(rank)}.{Monitor.EXT}")
+        if resume and path.is_file():
+            truncate_monitor(path, resume_from // venv.num_envs)
         venv.env_method("open_log", str(stem(rank)), not resume, indices=[rank])
 
 

@@ -8,8 +8,11 @@ from pathlib import Path
 import yaml
 
 from sb3_mdgps.evaluation import EvalResult, evaluate
+from sb3_mdgps.evaluation.harness import check_budget
 from sb3_mdgps.zoo.agent import load_run_agent
-from sb3_mdgps.zoo.runs import find_run
+from sb3_mdgps.zoo.config import ConfigError
+from sb3_mdgps.zoo.environment import check_env_id
+from sb3_mdgps.zoo.runs import find_run, write_text
 from sb3_mdgps.zoo.train import eval_scenario
 
 
@@ -30,6 +33,11 @@ def evaluate_run(
 
     With ``out``, the trials are written to that JSON file (with the run and model used).
     """
+    try:
+        check_budget(n_trials, seconds)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    check_env_id(env_id)
     paths = find_run(log_folder, algo, env_id, exp_id)
     scen = eval_scenario(env_id, scenario)
     agent = load_run_agent(paths, checkpoint)
@@ -50,5 +58,5 @@ def evaluate_run(
             "std_distance": result.std_distance,
             "trials": [t.to_dict() for t in result.trials],
         }
-        out.write_text(json.dumps(record, indent=2) + "\n")
+        write_text(out, json.dumps(record, indent=2) + "\n")
     return result

@@ -20,14 +20,52 @@
 from __future__ import annotations
 
 import csv
+import io
+import os
 import re
+import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 CHECKPOINT_PREFIX = "rl_model"
 _CHECKPOINT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
+
+
+def write_then_rename(path: Path, write: Callable[[Path], Any]) -> None:
+    """Write ``path`` through a temporary file beside it (same suffix, which SB3's ``save``
+    keeps) renamed into place: a crash while writing leaves the previous file (or none)
+    whole, never half a file.  Every file of a run is written this way."""
+    path = Path(path)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def write_text(path: Path, text: str) -> None:
+    """:func:`write_then_rename` of a text file."""
+    write_then_rename(path, lambda tmp: tmp.write_text(text))
+
+
+def model_file_problem(path: Path) -> str | None:
+    """Why ``path`` is not a complete SB3 model zip (None if it is): missing, empty, cut
+    short (no central directory), without SB3's ``data`` entry, or with a corrupt member."""
+    path = Path(path)
+    if not path.is_file():
+        return "it does not exist"
+    if path.stat().st_size == 0:
+        return "it is empty (0 bytes)"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if "data" not in archive.namelist():
+                return "it has no 'data' entry"
+            bad = archive.testzip()
+    except (zipfile.BadZipFile, OSError) as exc:
+        return f"it is not a complete zip file ({exc})"
+    return None if bad is None else f"its member {bad!r} is corrupt"
 
 
 def env_folder_name(env_id: str) -> str:
@@ -148,14 +186,53 @@ def create_run(log_folder: str | Path, algo: str, env_id: str) -> RunPaths:
         return paths
 
 
+def _monitor_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    """The comment and column-name lines of a Monitor CSV and its complete rows (a row cut
+    short by a kill while it was appended is dropped)."""
+    lines = path.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")]
+    body = [ln for ln in lines if ln and not ln.startswith("#")]
+    if not body:
+        return head, []
+    head.append(body[0])
+    rows = []
+    for record in csv.DictReader(body):
+        try:
+            [float(record[key]) for key in ("r", "l", "t")]
+        except (TypeError, ValueError):
+            continue
+        rows.append(record)
+    return head, rows
+
+
+def truncate_monitor(path: Path, env_steps: int) -> int:
+    """Cut a Monitor CSV back to the episodes that ended within its env's first
+    ``env_steps`` steps (a resumed run replays the steps after its checkpoint); returns the
+    number of episodes kept."""
+    head, rows = _monitor_rows(path)
+    kept, total = [], 0
+    for record in rows:
+        total += int(float(record["l"]))
+        if total > env_steps:
+            break
+        kept.append(record)
+    out = io.StringIO()
+    out.write("\n".join(head) + "\n")
+    if head and not head[-1].startswith("#"):
+        writer = csv.DictWriter(out, fieldnames=next(csv.reader([head[-1]])),
+                                lineterminator="\n")
+        writer.writerows(kept)
+    write_text(path, out.getvalue())
+    return len(kept)
+
+
 def monitor_episodes(paths: RunPaths) -> dict[str, np.ndarray]:
     """Episodes of every ``*.monitor.csv`` of a run (without pandas): ``r`` return, ``l``
     length (steps), ``t`` seconds since that file's Monitor started, ``rank``."""
     rows: dict[str, list[float]] = {"r": [], "l": [], "t": [], "rank": []}
     for path in sorted(paths.root.glob("*.monitor.csv")):
         rank = int(path.name.split(".")[0]) if path.name.split(".")[0].isdigit() else -1
-        lines = [ln for ln in path.read_text().splitlines() if ln and not ln.startswith("#")]
-        for record in csv.DictReader(lines):
+        for record in _monitor_rows(path)[1]:
             for key in ("r", "l", "t"):
                 rows[key].append(float(record[key]))
             rows["rank"].append(rank)

@@ -82,7 +82,8 @@ def test_fresh_run_has_the_zoo_layout(tmp_path):
     ("kw", "message"),
     [
         ({"hyperparams": {"n_stepz": 3}}, "unknown hyperparameters"),
-        ({"hyperparams": {"n_steps": -4}}, "ppo rejects the config"),
+        ({"hyperparams": {"n_steps": -4}}, "n_steps must be an integer >= 1, got -4"),
+        ({"hyperparams": {"n_steps": 1, "batch_size": 1}}, "ppo rejects the config"),
         ({"env_kwargs": {"mass": -1.0}}, "mass must be > 0"),
         ({"eval_freq": 10, "eval_scenario": "hilly"}, "eval scenarios are SuperBall-v0 presets"),
         ({"save_freq": -1}, "save_freq must be an integer >= 0"),
@@ -128,9 +129,9 @@ def test_sac_resume_continues_from_the_last_checkpoint_with_its_replay_buffer(tm
         assert th.equal(p, q)
     final = SAC.load(paths.model)
     assert final.num_timesteps == 240
-    # the monitor file was appended to: five 40-step episodes before the interruption at
-    # 200 steps, two more from the restart at 160
-    assert list(monitor_episodes(paths)["l"]) == [40] * 7
+    # the monitor file was cut back to the checkpoint (the episode that ended at 200 steps
+    # is replayed, not listed twice): six 40-step episodes in 240 steps
+    assert list(monitor_episodes(paths)["l"]) == [40] * 6
     with pytest.raises(ConfigError, match="is complete"):
         resume(tmp_path, "sac", "PointMass-v0")
 
