@@ -10,6 +10,7 @@ the global policy to the new controllers by precision-weighted supervised learni
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 import zipfile
@@ -426,7 +427,13 @@ class MDGPS(BaseAlgorithm):
         number of conditions than the model's is refused."""
         try:
             model = super().load(path, env=env, **kwargs)
-        except (zipfile.BadZipFile, EOFError, AssertionError, KeyError) as exc:
+        except (zipfile.BadZipFile, EOFError, AssertionError, KeyError, ValueError) as exc:
+            cut = not isinstance(exc, ValueError) or (
+                isinstance(path, (str, os.PathLike)) and os.path.isfile(path)
+                and not zipfile.is_zipfile(path)
+            )
+            if not cut:  # a ValueError of a whole file (spaces that do not match): as is
+                raise
             raise ValueError(
                 f"{path} is not a whole MDGPS save ({type(exc).__name__}: {exc}); a file cut "
                 "short while it was written cannot be loaded"

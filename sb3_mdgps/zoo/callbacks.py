@@ -63,8 +63,9 @@ class BoundaryCheckpointCallback(BaseCallback):
     def save(self) -> Path:
         # Each file is renamed into place and the model file comes last: a run killed while
         # saving keeps its previous checkpoint as the newest complete one (resume looks for
-        # models).
-        steps = self.num_timesteps
+        # models).  (The model's count: the callback's own is that of the last on_step, and
+        # MDGPS stopped inside an iteration has gone back to the boundary since.)
+        steps = self.model.num_timesteps
         model_path = self.paths.checkpoint(steps)
         replay_buffer = getattr(self.model, "replay_buffer", None)
         keep_buffer = self.save_replay_buffer and replay_buffer is not None
@@ -94,7 +95,7 @@ class BoundaryCheckpointCallback(BaseCallback):
         return self.stop_reason is None
 
     def _on_training_end(self) -> None:
-        if (self.save_freq or self.stop_reason) and self.num_timesteps != self._last_saved:
+        if (self.save_freq or self.stop_reason) and self.model.num_timesteps != self._last_saved:
             self.save()
 
 

@@ -540,3 +540,21 @@ def test_leaving_a_bounded_terrain_truncates_the_episode(make_env):
     flat.reset(seed=0)
     *_, truncated, info = flat.step(hold)
     assert not truncated and not info["off_terrain"]
+
+
+def test_reset_options_must_be_a_dict_and_a_closed_env_says_so(make_env):
+    env = make_env()
+    with pytest.raises(ValueError, match="reset options must be a dict or None, got 'notadict'"):
+        env.reset(options="notadict")
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(RuntimeError, match=r"step\(\) after close\(\)"):
+        env.step(np.zeros(12, dtype=np.float32))
+    with pytest.raises(RuntimeError, match=r"reset\(\) after close\(\)"):
+        env.reset(seed=0)
+
+
+@pytest.mark.parametrize("field", ["gravity_scale", "obs_noise", "obs_dropout"])
+def test_a_bool_is_not_a_scenario_number(field):
+    with pytest.raises(ValueError, match=f"{field} must be .*, got True"):
+        SuperBallEnv(**{field: True})

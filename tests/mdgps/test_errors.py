@@ -146,3 +146,38 @@ def test_constructor_forms(make) -> None:
     model = make()
     assert isinstance(model.policy, MDGPSPolicy)
     assert model.get_env().num_envs == 1
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"base_kl_step": float("inf")}, "base_kl_step must be a finite number > 0, got inf"),
+        ({"noise_smoothing": float("inf")}, "noise_smoothing must be a finite number >= 0"),
+        ({"dynamics_regularization": float("inf")}, "dynamics_regularization must be a finite"),
+        ({"max_step_mult": float("inf")}, "max_step_mult must be a finite number >= 1"),
+        ({"init_var": float("nan")}, "init_var must be a finite number > 0, got nan"),
+        ({"learning_rate": float("inf")}, "learning_rate must be a finite number > 0"),
+        ({"min_step_mult": True}, "min_step_mult must be a finite number > 0, got True"),
+        ({"clip_actions": "no"}, "clip_actions must be True or False"),
+    ],
+)
+def test_infinite_nan_and_bool_values_are_refused(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        MDGPS("PointMass-v0", **kwargs)
+
+
+def test_load_refuses_an_env_with_another_condition_count(tmp_path) -> None:
+    model = MDGPS("PointMass-v0", **FAST)
+    model.save(tmp_path / "m.zip")
+    with pytest.raises(ValueError, match="n_conditions=2, the model was trained with 4"):
+        MDGPS.load(tmp_path / "m.zip", env=PointMassEnv(starts=((1.0, 0.0), (0.0, 1.0))))
+
+
+@pytest.mark.parametrize("keep", [0.0, 0.5, 0.95])
+def test_load_of_a_file_cut_short_is_a_clear_error(tmp_path, keep: float) -> None:
+    model = MDGPS("PointMass-v0", **FAST)
+    model.save(tmp_path / "m.zip")
+    whole = (tmp_path / "m.zip").read_bytes()
+    (tmp_path / "cut.zip").write_bytes(whole[: int(len(whole) * keep)])
+    with pytest.raises(ValueError, match="is not a whole MDGPS save"):
+        MDGPS.load(tmp_path / "cut.zip")
