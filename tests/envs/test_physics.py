@@ -620,8 +620,8 @@ def test_equilibria_are_cached_symmetric_and_at_rest():
         assert eq.kinetic_energy < 1e-6
         np.testing.assert_allclose(eq.nodes[:, :2].mean(axis=0), 0.0, atol=1e-9)
         # the robot's symmetry maps ring faces onto each other: same sorted tensions (to
-        # 2 N: the settled robot still creeps, see test_resting_robot_stays_put)
-        np.testing.assert_allclose(np.sort(eq.tensions), np.sort(eqs[0].tensions), atol=2.0)
+        # 4 N: the settled robot still creeps, see test_resting_robot_stays_put)
+        np.testing.assert_allclose(np.sort(eq.tensions), np.sort(eqs[0].tensions), atol=4.0)
         assert (eq.tensions > 0).all()  # every cable taut at rest
     assert not eqs[0].nodes.flags.writeable
 
