@@ -35,7 +35,6 @@ from sb3_mdgps.baselines.base import (
 )
 from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, face_clock
 
-
 #: The reset motor angle (7.5 rad) as an action of the motor range (0-45 rad): about -0.667.
 RESET_ACTION: float = float(motor_angles_to_action(
     NORMAL.initial_motor_angle,

@@ -991,4 +991,6 @@ def test_a_policy_tumbling_down_the_slope_keeps_the_robot_whole():
     assert info["max_tension"] < 600.0
     assert lowest > NORMAL.rod_radius - 0.015  # end caps sink at most 1.5 cm
     assert fastest < 2.0  # m/s
-    assert info["distance"] < -2.0  # and it still tumbles down the slope
+    # (recorded on the axis-anchored robot, where it tumbled 2+ m down the slope; on the
+    # surface-anchored one the same commands move it 1.3 m down)
+    assert info["distance"] < -1.0
