@@ -217,6 +217,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             periodic=periodic_sensor_mask(self.observation_mode),
         )
 
+        if not isinstance(safe_actions, (bool, np.bool_)):
+            raise ValueError(f"safe_actions must be True or False, got {safe_actions!r}")
         self.safe_actions = bool(safe_actions)
         if action_projector is not None and not self.safe_actions:
             raise ValueError("action_projector is given but safe_actions is False")

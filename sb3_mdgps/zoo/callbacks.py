@@ -10,6 +10,7 @@ and an evaluation there sees the policy the algorithm would act with next.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -133,6 +134,8 @@ class HarnessEvalCallback(BaseCallback):
     :param best_model: where to save the model whenever an evaluation's mean distance is the
         best so far (with its VecNormalize statistics beside it), as rl-baselines3-zoo keeps
         ``best_model.zip``; None saves nothing.
+    :param stopped: whether training was stopped on a signal: then the end of training
+        skips its evaluation (minutes on SUPERball), which a resumed run takes at its start.
     """
 
     def __init__(
@@ -147,8 +150,10 @@ class HarnessEvalCallback(BaseCallback):
         history: dict[str, np.ndarray] | None = None,
         best_model: Path | None = None,
         verbose: int = 0,
+        stopped: Callable[[], bool] | None = None,
     ) -> None:
         super().__init__(verbose)
+        self.stopped = stopped or (lambda: False)
         if eval_freq < 1:
             raise ValueError(f"eval_freq must be >= 1, got {eval_freq}")
         self.eval_freq = int(eval_freq)
@@ -226,5 +231,5 @@ class HarnessEvalCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        if self.last_step < self.num_timesteps:
+        if self.last_step < self.num_timesteps and not self.stopped():
             self.run_evaluation()

@@ -240,10 +240,9 @@ def _callbacks(
     paths: RunPaths, config: RunConfig, options: TrainOptions, history: dict | None
 ) -> list[BaseCallback]:
     """The checkpoints first (their callback also stops training on a signal)."""
-    out: list[BaseCallback] = [
-        BoundaryCheckpointCallback(options.save_freq or 0, paths, config.info.replay_buffer,
-                                   verbose=options.verbose)
-    ]
+    checkpoint = BoundaryCheckpointCallback(options.save_freq or 0, paths,
+                                            config.info.replay_buffer, verbose=options.verbose)
+    out: list[BaseCallback] = [checkpoint]
     if options.eval_freq:
         out.append(
             HarnessEvalCallback(
@@ -251,7 +250,7 @@ def _callbacks(
                                                                     options.eval_scenario),
                 agent_env_kwargs(config), options.eval_trials, options.eval_seconds,
                 options.eval_seed, history=history, best_model=paths.best_model,
-                verbose=options.verbose,
+                verbose=options.verbose, stopped=lambda: checkpoint.stop_reason is not None,
             )
         )
     return out

@@ -38,6 +38,8 @@ CASES = [
     ("ppo", "SuperBall-v0", {}, ["--env-kwargs", "gravity_scale:True"],
      "gravity_scale must be a finite number > 0, got True"),
     ("mdgps", "PointMass-v0", {"policy_lr_decay": "no"}, [], "policy_lr_decay must be True"),
+    ("ppo", "SuperBall-v0", {}, ["--env-kwargs", "safe_actions:no"],
+     "safe_actions must be True or False, got 'no'"),
     # unclear errors made clear
     ("ppo", "Foo-v0", {}, [], "unknown env 'Foo-v0'.*registers .*SuperBall-v0"),
     ("ppo", "PointMass-v0", {}, ["--device", "bogus"], "device must be a torch device"),
