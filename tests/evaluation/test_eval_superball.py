@@ -88,6 +88,7 @@ def test_command_regenerates_the_table(tmp_path):
     from sb3_mdgps.evaluation.table import Table
 
     out = tmp_path / "table1"
+    (tmp_path / "no_models").mkdir()  # empty: the built-in agents only (a missing one is refused)
     base = ["--models", str(tmp_path / "no_models"), "--out", str(out), "--trials", "2",
             "--seconds", "1", "--workers", "1", "--no-progress"]
     argv = [*base, "--scenarios", "normal", "end_cap_failure", "--paper"]
