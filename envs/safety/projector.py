@@ -88,7 +88,7 @@ class SafeActionProjector:
     def project(self, action: np.ndarray) -> tuple[np.ndarray, float]:
         """Safe action for ``action`` (12,) and the L1 distance moved (0 if it was safe)."""
         q = self._validate(action, batch=False)
-        if self.check is not None and self.check.is_safe(q[None])[0]:
+        if self.check is not None and self.check.is_safe_one(q):
             return q.copy(), 0.0
         i, d = self._nearest(q)
         return self.points[i].astype(np.float64), d
@@ -121,6 +121,8 @@ class SafeActionProjector:
 
     def _validate(self, x: np.ndarray, batch: bool) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
+        if not batch and a.shape == (N_ACTUATED,) and np.all(np.abs(a) <= 1.0):
+            return a  # the common case in one comparison (NaN and inf fail it too)
         want = "(B, 12)" if batch else "(12,)"
         if (batch and (a.ndim != 2 or a.shape[1] != N_ACTUATED)) or (
                 not batch and a.shape != (N_ACTUATED,)):

@@ -448,6 +448,32 @@ def test_default_limit_keeps_a_few_percent():
     assert cand.is_safe(-np.ones((1, 12)))[0] and not cand.is_safe(np.ones((1, 12)))[0]
 
 
+def test_verdict_near_the_limit_comes_from_the_batch(monkeypatch):
+    """A single-setting verdict within DECISIVE_MARGIN of the limit is confirmed by the
+    builder's batched solve; repeated commands are answered from the cache."""
+    from envs.safety import check as check_mod
+
+    a = np.random.default_rng(16).uniform(-1, 1, size=(1, 12))
+    t = TensionCheck(NORMAL).max_tensions(a)[0]
+    for limit, safe in ((t + 0.5 * check_mod.DECISIVE_MARGIN, True),
+                        (t - 0.5 * check_mod.DECISIVE_MARGIN, False),
+                        (t + 10.0, True), (t - 10.0, False)):
+        chk = TensionCheck(NORMAL, tension_limit=limit)
+        assert chk.is_safe(a)[0] == safe
+        assert chk.confirmations == (1 if abs(limit - t) < 1.0 else 0)
+    chk = TensionCheck(NORMAL, tension_limit=t + 10.0)
+    calls = []
+    solve = chk.model.equilibrium_one
+    monkeypatch.setattr(chk.model, "equilibrium_one", lambda x: calls.append(1) or solve(x))
+    for _ in range(3):
+        assert chk.is_safe(a)[0]
+    assert chk.max_tension_one(a[0]) == pytest.approx(t, abs=1e-8)
+    assert len(calls) == 1
+    for b in np.random.default_rng(17).uniform(-1, 1, size=(check_mod.CACHE_SIZE + 5, 12)):
+        chk.is_safe(b[None])
+    assert len(chk._cache) == check_mod.CACHE_SIZE
+
+
 def test_safe_action_off_the_set_passes_untouched(checked, check, small_set):
     relaxed = -np.ones(12)
     assert not _is_member(relaxed, small_set.actions)
@@ -514,6 +540,12 @@ def test_check_rejects_bad_input(check):
         check.max_tensions(np.full((1, 12), 1.5))
     with pytest.raises(ValueError, match=r"\(B, 12\)"):
         check.is_safe(np.zeros(12))
+    with pytest.raises(ValueError, match=r"\(12,\)"):
+        check.is_safe_one(np.zeros((2, 12)))
+    with pytest.raises(ValueError, match="non-finite"):
+        check.is_safe_one(np.full(12, np.nan))
+    with pytest.raises(ValueError, match=r"\[-1, 1\]"):
+        check.max_tension_one(np.full(12, -1.5))
     with pytest.raises(TypeError, match="TensionCheck"):
         SafeActionProjector(np.zeros((3, 12)), check=LIMIT)
 
