@@ -25,9 +25,13 @@ Levenberg damping handles the six rigid-body null modes and non-convex regions; 
 backtracking line search guarantees descent.
 
 Every setting starts from a second-order Taylor expansion of the equilibrium about the middle
-of the actuated range, so about two Newton steps reach the tolerance.  Everything is vectorised
-over settings; the Hessian is assembled per pair of rods from small matrix products, with no
-scatter.
+of the actuated range, so about two Newton steps reach the tolerance.  The iteration is
+vectorised over settings (active sets, batched LAPACK solves, the line search); the per-setting
+kinematics, gradient and Hessian, some hundred tiny operations each, are compiled loops over
+the batch (numba, as the simulator's kernel), held by the tests to the numpy formulas kept
+beside them (``_cables_reference``, ``_gradient_reference``, ``_hessian_reference``).
+:meth:`TensionModel.equilibrium_one` runs the same iteration for one setting as one compiled
+call, for the per-control-step safety check.
 """
 
 from __future__ import annotations
@@ -262,6 +266,40 @@ def _retract_one(c, rot, step, t, c_out, rot_out):
 
 
 @njit(cache=True)
+def _pose_gradient(o, n, tension, anchor_rod, grad):
+    """One setting's energy gradient (36,) into ``grad`` (compiled :meth:`_gradient_reference`):
+    per rod the sum of its anchors' ``g = s T n`` and of their moments ``o x g``."""
+    grad[:] = 0.0
+    for a in range(o.shape[0]):
+        k, r = a // 2, anchor_rod[a]
+        s = tension[k] * (1.0 if a % 2 else -1.0)
+        gx, gy, gz = s * n[k, 0], s * n[k, 1], s * n[k, 2]
+        ox, oy, oz = o[a, 0], o[a, 1], o[a, 2]
+        grad[6 * r] += gx
+        grad[6 * r + 1] += gy
+        grad[6 * r + 2] += gz
+        grad[6 * r + 3] += oy * gz - oz * gy
+        grad[6 * r + 4] += oz * gx - ox * gz
+        grad[6 * r + 5] += ox * gy - oy * gx
+
+
+@njit(cache=True)
+def _batch_cables(c, rot, rest, offsets, anchor_rod, stiffness, o, n, length, tension,
+                  energy):  # pragma: no cover
+    """:func:`_pose_cables` for every setting of a batch."""
+    for b in range(c.shape[0]):
+        energy[b] = _pose_cables(c[b], rot[b], rest[b], offsets, anchor_rod, stiffness, o[b],
+                                 n[b], length[b], tension[b])
+
+
+@njit(cache=True)
+def _batch_gradient(o, n, tension, anchor_rod, grad):  # pragma: no cover
+    """:func:`_pose_gradient` for every setting of a batch."""
+    for b in range(o.shape[0]):
+        _pose_gradient(o[b], n[b], tension[b], anchor_rod, grad[b])
+
+
+@njit(cache=True)
 def _newton_one(c, rot, rest, offsets, anchor_rod, end_rod, stiffness, base_damping, tol,
                 max_iter, tension):  # pragma: no cover
     """:meth:`TensionModel._newton` for one setting, compiled: the same damped Newton steps
@@ -279,18 +317,7 @@ def _newton_one(c, rot, rest, offsets, anchor_rod, end_rod, stiffness, base_damp
     for it in range(max_iter + 1):
         e0 = _pose_cables(c, rot, rest, offsets, anchor_rod, stiffness, o[0], n[0], length[0],
                           t1[0])
-        grad[:] = 0.0
-        for a in range(na):
-            k, r = a // 2, anchor_rod[a]
-            s = t1[0, k] * (1.0 if a % 2 else -1.0)
-            gx, gy, gz = s * n[0, k, 0], s * n[0, k, 1], s * n[0, k, 2]
-            ox, oy, oz = o[0, a, 0], o[0, a, 1], o[0, a, 2]
-            grad[6 * r] += gx
-            grad[6 * r + 1] += gy
-            grad[6 * r + 2] += gz
-            grad[6 * r + 3] += oy * gz - oz * gy
-            grad[6 * r + 4] += oz * gx - ox * gz
-            grad[6 * r + 5] += ox * gy - oy * gx
+        _pose_gradient(o[0], n[0], t1[0], anchor_rod, grad)
         res = np.max(np.abs(grad))
         if res <= tol or it == max_iter:
             tension[:] = t1[0]
@@ -506,28 +533,26 @@ class TensionModel:
                rest: np.ndarray) -> np.ndarray:
         """Elastic energy (B,) J of rods at ``centres``, ``rotations`` with all 24 rest
         lengths ``rest`` (B, 24)."""
-        _, _, _, tension = self._cables(centres, rotations, rest)
-        return self._energy_of(tension)
+        return self._cables(centres, rotations, rest)[4]
 
     def gradient(self, centres: np.ndarray, rotations: np.ndarray,
                  rest: np.ndarray) -> np.ndarray:
         """Energy gradient (B, 36): per rod, the force (N) on its centre and torque (N*m)
         about it, both as derivatives of the energy (minus the cables' wrench)."""
-        o, n, _, tension = self._cables(centres, rotations, rest)
-        return self._gradient_of(o, n, tension)[0]
+        o, n, _, tension, _ = self._cables(centres, rotations, rest)
+        return self._gradient_of(o, n, tension)
 
     def hessian(self, centres: np.ndarray, rotations: np.ndarray,
                 rest: np.ndarray) -> np.ndarray:
         """Hessian (B, 36, 36) of the energy in the step coordinates ``(dc_r, w_r)``."""
-        o, n, length, tension = self._cables(centres, rotations, rest)
-        _, g = self._gradient_of(o, n, tension)
-        return self._hessian(o, n, length, tension, g)
+        o, n, length, tension, _ = self._cables(centres, rotations, rest)
+        return self._hessian(o, n, length, tension)
 
     def hessian_reference(self, centres: np.ndarray, rotations: np.ndarray,
                           rest: np.ndarray) -> np.ndarray:
         """:meth:`hessian` by the vectorised numpy formula (the compiled one's reference)."""
-        o, n, length, tension = self._cables(centres, rotations, rest)
-        _, g = self._gradient_of(o, n, tension)
+        o, n, length, tension, _ = self._cables_reference(centres, rotations, rest)
+        _, g = self._gradient_reference(o, n, tension)
         return self._hessian_reference(o, n, length, tension, g)
 
     @staticmethod
@@ -550,23 +575,37 @@ class TensionModel:
 
     def _cables(self, centres: np.ndarray, rotations: np.ndarray, rest: np.ndarray):
         """World anchor offsets o (B, 48, 3), unit cable directions n (B, 24, 3) from the first
-        anchor to the second, lengths (B, 24) and tensions (B, 24)."""
+        anchor to the second, lengths (B, 24), tensions (B, 24) and energies (B,) (compiled;
+        :meth:`_cables_reference` is the same in numpy)."""
+        b = centres.shape[0]
+        o, n = np.empty((b, 2 * N_CABLES, 3)), np.empty((b, N_CABLES, 3))
+        length, tension, energy = np.empty((b, N_CABLES)), np.empty((b, N_CABLES)), np.empty(b)
+        _batch_cables(np.ascontiguousarray(centres), np.ascontiguousarray(rotations),
+                      np.ascontiguousarray(rest), self._offsets, self._anchor_rod,
+                      self._stiffness, o, n, length, tension, energy)
+        return o, n, length, tension, energy
+
+    def _cables_reference(self, centres: np.ndarray, rotations: np.ndarray, rest: np.ndarray):
+        """:meth:`_cables` in numpy: anchors ``o = R b``, cables from anchor to anchor."""
         rot = rotations[:, self._anchor_rod]  # (B, 48, 3, 3)
         o = np.einsum("baij,aj->bai", rot, self._offsets)
         p = centres[:, self._anchor_rod] + o
         d = p[:, 1::2] - p[:, 0::2]
         length = np.sqrt(np.einsum("bcx,bcx->bc", d, d))
         tension = self._stiffness * np.maximum(length - rest, 0.0)
-        return o, d / length[..., None], length, tension
-
-    def _energy(self, centres, rotations, rest) -> np.ndarray:
-        return self.energy(centres, rotations, rest)
+        return o, d / length[..., None], length, tension, self._energy_of(tension)
 
     def _energy_of(self, tension: np.ndarray) -> np.ndarray:
         return 0.5 * np.einsum("bc,bc->b", tension, tension / self._stiffness)
 
-    def _gradient_of(self, o: np.ndarray, n: np.ndarray, tension: np.ndarray):
-        """Gradient (B, 36) and each anchor's energy gradient g = dE/dp (B, 48, 3)."""
+    def _gradient_of(self, o: np.ndarray, n: np.ndarray, tension: np.ndarray) -> np.ndarray:
+        """Gradient (B, 36) (compiled; :meth:`_gradient_reference` is the same in numpy)."""
+        grad = np.empty((o.shape[0], _N_Q))
+        _batch_gradient(o, n, tension, self._anchor_rod, grad)
+        return grad
+
+    def _gradient_reference(self, o: np.ndarray, n: np.ndarray, tension: np.ndarray):
+        """Gradient (B, 36) and each anchor's energy gradient g = dE/dp (B, 48, 3), in numpy."""
         b = o.shape[0]
         g = (tension[..., None] * n)[:, :, None, :] * _LAYOUT.sign.reshape(N_CABLES, 2, 1)
         g = g.reshape(b, 2 * N_CABLES, 3)
@@ -577,7 +616,7 @@ class TensionModel:
         grad[..., 3:] = _cross(os_, gs).reshape(per).sum(axis=2)
         return grad.reshape(b, _N_Q), g
 
-    def _hessian(self, o, n, length, tension, g) -> np.ndarray:
+    def _hessian(self, o, n, length, tension) -> np.ndarray:
         """Hessian (B, 36, 36) in the step coordinates (compiled; see
         :meth:`_hessian_reference` for the math)."""
         out = np.empty((o.shape[0], _N_Q, _N_Q))
@@ -633,9 +672,8 @@ class TensionModel:
     def _sensitivity(self, centres, rotations, rest) -> np.ndarray:
         """d(step)/dL0 (B, 36, 12) of equilibria (implicit function theorem)."""
         b = centres.shape[0]
-        o, n, length, tension = self._cables(centres, rotations, rest)
-        _, g = self._gradient_of(o, n, tension)
-        hess = self._hessian(o, n, length, tension, g)
+        o, n, length, tension, _ = self._cables(centres, rotations, rest)
+        hess = self._hessian(o, n, length, tension)
         hess.reshape(b, -1)[:, self._diag_idx] += self._damping
         # d(grad)/d(L0_c) = -k_c [n; o x n] on each end's rod (signed) for a taut cable c.
         taut = (tension[:, :N_ACTUATED] > 0) * self._stiffness[:N_ACTUATED]
@@ -704,8 +742,8 @@ class TensionModel:
         active = np.arange(b)
         for it in range(max_iter + 1):
             ca, ra, la = c[active], rot[active], rest[active]
-            o, n, length, tension = self._cables(ca, ra, la)
-            grad, g = self._gradient_of(o, n, tension)
+            o, n, length, tension, energy = self._cables(ca, ra, la)
+            grad = self._gradient_of(o, n, tension)
             res = np.abs(grad).max(axis=1)
             done = res <= tol
             if it == max_iter:
@@ -718,14 +756,14 @@ class TensionModel:
                 active = active[keep]
                 if active.size == 0:
                     break
-                ca, ra, la, grad, g = ca[keep], ra[keep], la[keep], grad[keep], g[keep]
-                o, n, length, tension = o[keep], n[keep], length[keep], tension[keep]
-            hess = self._hessian(o, n, length, tension, g)
+                ca, ra, la, grad = ca[keep], ra[keep], la[keep], grad[keep]
+                o, n, length, tension, energy = (o[keep], n[keep], length[keep], tension[keep],
+                                                 energy[keep])
+            hess = self._hessian(o, n, length, tension)
             step, damping[active] = self._damped_solve(hess, grad, damping[active])
             slope = np.einsum("bq,bq->b", grad, step)
-            # The energy at the current point comes from the tensions already at hand.
-            c[active], rot[active] = self._line_search(ca, ra, la, step, slope,
-                                                       self._energy_of(tension))
+            # The energy at the current point is already at hand.
+            c[active], rot[active] = self._line_search(ca, ra, la, step, slope, energy)
             # Relax the damping again once a step went downhill (Levenberg-Marquardt).
             damping[active] = np.maximum(damping[active] / _DAMPING_GROWTH, self._damping)
         return c, rot, out_res, out_it, out_t
@@ -759,7 +797,7 @@ class TensionModel:
         for _ in range(_MAX_BACKTRACKS):
             c_try, r_try = self.retract(c[pending], rot[pending],
                                         t[pending, None] * step[pending])
-            e_try = self._energy(c_try, r_try, rest[pending])
+            e_try = self.energy(c_try, r_try, rest[pending])
             # Round-off slack so steps at convergence are not rejected for 1e-16 noise.
             slack = 1e-13 * (1.0 + np.abs(e0[pending]))
             ok = e_try <= e0[pending] + _ARMIJO * t[pending] * slope[pending] + slack

@@ -115,12 +115,18 @@ def test_equilibrium_is_an_energy_minimum(model):
 
 def test_gradient_and_hessian_match_finite_differences(model, random_actions):
     """Away from equilibrium: the gradient is the energy's derivative along retracted steps,
-    the Hessian the gradient's (symmetrised), and the compiled Hessian the numpy one's."""
+    the Hessian the gradient's (symmetrised), and the compiled cables, gradient and Hessian
+    the numpy formulas'."""
     rest = model.rest_lengths(action_to_rest_lengths(random_actions[:3], NORMAL))
     c, rot = model._initial_guess(rest)
     c = c + np.random.default_rng(1).normal(size=c.shape) * 1e-2
     grad, hess = model.gradient(c, rot, rest), model.hessian(c, rot, rest)
     np.testing.assert_allclose(hess, model.hessian_reference(c, rot, rest), atol=1e-8)
+    compiled, reference = model._cables(c, rot, rest), model._cables_reference(c, rot, rest)
+    for x, y in zip(compiled, reference, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(grad, model._gradient_reference(*reference[:2], reference[3])[0],
+                               atol=1e-10)
     np.testing.assert_allclose(hess, hess.transpose(0, 2, 1), atol=1e-8)
     eps = 1e-6
     g_fd, h_fd = np.empty_like(grad), np.empty_like(hess)
