@@ -401,7 +401,9 @@ def test_rgb_array_follows_the_robot(make_env):
     com = env.robot.com()
     empty = render_rgb(env.world.client, com + np.array([0.0, 20.0, 0.0]), 64, 48)
     # Shift the resting robot 10 m along the heading (the ground's checker pattern repeats).
-    env.robot.set_node_configuration(env.robot.node_positions() + np.array([10.0, 0.0, 0.0]))
+    centres, quats = env.robot.rod_poses()  # (node positions would lose the rods' spins)
+    lin, ang = env.robot.rod_velocities()
+    env.robot.set_rod_poses(centres + np.array([10.0, 0.0, 0.0]), quats, lin, ang)
     env.step(hold)
     followed = env.render()
     left_behind = render_rgb(env.world.client, com, 64, 48)
