@@ -5,10 +5,12 @@
   fairer figure on a shared machine), and the fraction below several tension limits.
 * ``build_workers``: the whole builder's rate with one and with two worker processes.
 * ``check``: latency of the single-setting tension check that lets safe commands through
-  (one warm-started equilibrium solve), side by side with the same solve when the BLAS thread
-  limit is set up afresh per call (as the model did before it kept one controller); latency
-  of a whole checked projection on the default set; and the env's step time with
-  ``safe_actions`` off and on, interleaved.
+  (one warm-started equilibrium solve on the compiled single-setting path), side by side
+  with the same setting through the batched solve the builder uses (the check's path before
+  it had a single-setting one) and with that batched solve when the BLAS thread limit is set
+  up afresh per call (as the model did before it kept one controller); latency of a whole
+  checked projection on the default set; and the env's step time with ``safe_actions`` off
+  and on, interleaved.
 * ``query``: single-query latency (p50, p99) of the nearest-member search alone (no tension
   check) of :class:`SafeActionProjector` with the inverted
   file (``ivf``, the default) and with scikit-learn's exact k-d tree (``exact``), side by side
@@ -19,8 +21,9 @@
 
 Sets of 1M real safe settings take long to build, so the query benchmark uses a synthetic set
 of the same dimension and a similar shape by default: uniform actions whose mean is below
--0.19 (about a quarter of the box, like the real set below 400 N, which also lies towards the
-relaxed corner).  ``--real`` uses a real set (built below ``--limit`` N, cached) instead.
+-0.19 (about a quarter of the box, towards the relaxed corner; the real set below 250 N is
+smaller, about 2.5 % of the box with mean action -0.36).  ``--real`` uses a real set (built
+below ``--limit`` N, default the robot's 250 N, cached) instead.
 
 Figures are medians over ``--runs`` repetitions.  BLAS is limited to one thread.  Writes
 benchmarks/results/bench_safety.json (``--sections`` rewrites only the sections it runs).
@@ -116,13 +119,18 @@ def bench_check(runs: int, n_queries: int, env_steps: int) -> dict:
     check = TensionCheck(NORMAL)
     qs = np.random.default_rng(2).uniform(-1, 1, size=(n_queries, 12))
 
-    def fresh_limit(q):  # the same solve, scanning the loaded libraries on every call
-        with threadpool_limits(limits=1, user_api="blas"):
-            check.is_safe(q[None])
+    def batched(q):  # the builder's batched solve for one setting
+        check.max_tensions(q[None])
 
-    kept, fresh = [], []
-    for _ in range(runs):  # interleaved, so both see the same machine load
+    def fresh_limit(q):  # the same, scanning the loaded libraries on every call
+        with threadpool_limits(limits=1, user_api="blas"):
+            check.max_tensions(q[None])
+
+    # Distinct queries, more than the check's cache holds: every call solves.
+    kept, batch, fresh = [], [], []
+    for _ in range(runs):  # interleaved, so all see the same machine load
         kept.append(_latencies(lambda q: check.is_safe(q[None]), qs))
+        batch.append(_latencies(batched, qs))
         fresh.append(_latencies(fresh_limit, qs))
     t0 = time.perf_counter()
     proj = load_default_projector(NORMAL, progress=False)
@@ -150,9 +158,13 @@ def bench_check(runs: int, n_queries: int, env_steps: int) -> dict:
     plain, guarded = (statistics.median(step_ms[k]) for k in ("plain", "safe_actions"))
     return {
         "tension_check_single": _percentiles(kept),
+        "tension_check_single_batched_path": _percentiles(batch),
+        "batched_over_single_path_p50": statistics.median(
+            float(np.median(f) / np.median(k)) for f, k in zip(batch, kept, strict=True)),
         "tension_check_single_fresh_thread_limit": _percentiles(fresh),
-        "fresh_over_kept_p50": statistics.median(
-            float(np.median(f) / np.median(k)) for f, k in zip(fresh, kept, strict=True)),
+        "fresh_over_batched_p50": statistics.median(
+            float(np.median(f) / np.median(k)) for f, k in zip(fresh, batch, strict=True)),
+        "batched_confirmations": check.confirmations,
         "checked_projection_default_set": _percentiles(projected) | {
             "entries": proj.size, "safe_fraction_of_queries": float(safe.mean())},
         "default_projector_first_load_s": load_s,
@@ -240,7 +252,8 @@ def main() -> None:
                     help="batches of 8192 per builder run")
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--real", action="store_true", help="query real safe sets (slow build)")
-    ap.add_argument("--limit", type=float, default=400.0, help="N, limit of --real sets")
+    ap.add_argument("--limit", type=float, default=NORMAL.safe_tension_limit,
+                    help="N, limit of --real sets")
     ap.add_argument("--check-queries", type=int, default=300,
                     help="single-setting tension checks per run")
     ap.add_argument("--env-steps", type=int, default=50, help="env steps per run and setting")
@@ -271,11 +284,11 @@ def main() -> None:
               f"{bw['workers_2_rate_wall_per_s']:.0f}/s with 2 (x{bw['speedup_2_vs_1']:.2f})")
     if "check" in args.sections:
         results["check"] = c = bench_check(args.runs, args.check_queries, args.env_steps)
-        k, f = c["tension_check_single"], c["tension_check_single_fresh_thread_limit"]
+        k, f = c["tension_check_single"], c["tension_check_single_batched_path"]
         p, e = c["checked_projection_default_set"], c["env_step_ms"]
         print(f"tension check, one setting: p50 {k['p50_us']:.0f} us p99 {k['p99_us']:.0f} us "
-              f"(fresh thread limit per call: p50 {f['p50_us']:.0f} us, "
-              f"x{c['fresh_over_kept_p50']:.1f})")
+              f"(batched solve: p50 {f['p50_us']:.0f} us, "
+              f"x{c['batched_over_single_path_p50']:.1f})")
         print(f"checked projection, {p['entries']} entries: p50 {p['p50_us']:.0f} us "
               f"p99 {p['p99_us']:.0f} us ({p['safe_fraction_of_queries']:.2f} of uniform "
               f"queries safe); default projector load {c['default_projector_first_load_s']:.1f}"
