@@ -115,12 +115,18 @@ def test_equilibrium_is_an_energy_minimum(model):
 
 def test_gradient_and_hessian_match_finite_differences(model, random_actions):
     """Away from equilibrium: the gradient is the energy's derivative along retracted steps,
-    the Hessian the gradient's (symmetrised), and the compiled Hessian the numpy one's."""
+    the Hessian the gradient's (symmetrised), and the compiled cables, gradient and Hessian
+    the numpy formulas'."""
     rest = model.rest_lengths(action_to_rest_lengths(random_actions[:3], NORMAL))
     c, rot = model._initial_guess(rest)
     c = c + np.random.default_rng(1).normal(size=c.shape) * 1e-2
     grad, hess = model.gradient(c, rot, rest), model.hessian(c, rot, rest)
     np.testing.assert_allclose(hess, model.hessian_reference(c, rot, rest), atol=1e-8)
+    compiled, reference = model._cables(c, rot, rest), model._cables_reference(c, rot, rest)
+    for x, y in zip(compiled, reference, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(grad, model._gradient_reference(*reference[:2], reference[3])[0],
+                               atol=1e-10)
     np.testing.assert_allclose(hess, hess.transpose(0, 2, 1), atol=1e-8)
     eps = 1e-6
     g_fd, h_fd = np.empty_like(grad), np.empty_like(hess)
@@ -448,6 +454,32 @@ def test_default_limit_keeps_a_few_percent():
     assert cand.is_safe(-np.ones((1, 12)))[0] and not cand.is_safe(np.ones((1, 12)))[0]
 
 
+def test_verdict_near_the_limit_comes_from_the_batch(monkeypatch):
+    """A single-setting verdict within DECISIVE_MARGIN of the limit is confirmed by the
+    builder's batched solve; repeated commands are answered from the cache."""
+    from envs.safety import check as check_mod
+
+    a = np.random.default_rng(16).uniform(-1, 1, size=(1, 12))
+    t = TensionCheck(NORMAL).max_tensions(a)[0]
+    for limit, safe in ((t + 0.5 * check_mod.DECISIVE_MARGIN, True),
+                        (t - 0.5 * check_mod.DECISIVE_MARGIN, False),
+                        (t + 10.0, True), (t - 10.0, False)):
+        chk = TensionCheck(NORMAL, tension_limit=limit)
+        assert chk.is_safe(a)[0] == safe
+        assert chk.confirmations == (1 if abs(limit - t) < 1.0 else 0)
+    chk = TensionCheck(NORMAL, tension_limit=t + 10.0)
+    calls = []
+    solve = chk.model.equilibrium_one
+    monkeypatch.setattr(chk.model, "equilibrium_one", lambda x: calls.append(1) or solve(x))
+    for _ in range(3):
+        assert chk.is_safe(a)[0]
+    assert chk.max_tension_one(a[0]) == pytest.approx(t, abs=1e-8)
+    assert len(calls) == 1
+    for b in np.random.default_rng(17).uniform(-1, 1, size=(check_mod.CACHE_SIZE + 5, 12)):
+        chk.is_safe(b[None])
+    assert len(chk._cache) == check_mod.CACHE_SIZE
+
+
 def test_safe_action_off_the_set_passes_untouched(checked, check, small_set):
     relaxed = -np.ones(12)
     assert not _is_member(relaxed, small_set.actions)
@@ -514,6 +546,12 @@ def test_check_rejects_bad_input(check):
         check.max_tensions(np.full((1, 12), 1.5))
     with pytest.raises(ValueError, match=r"\(B, 12\)"):
         check.is_safe(np.zeros(12))
+    with pytest.raises(ValueError, match=r"\(12,\)"):
+        check.is_safe_one(np.zeros((2, 12)))
+    with pytest.raises(ValueError, match="non-finite"):
+        check.is_safe_one(np.full(12, np.nan))
+    with pytest.raises(ValueError, match=r"\[-1, 1\]"):
+        check.max_tension_one(np.full(12, -1.5))
     with pytest.raises(TypeError, match="TensionCheck"):
         SafeActionProjector(np.zeros((3, 12)), check=LIMIT)
 
