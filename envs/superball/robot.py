@@ -123,6 +123,10 @@ class SuperBallRobot:
                 body, -1, lateralFriction=p.rod_friction, rollingFriction=p.rolling_friction,
                 spinningFriction=0.0, restitution=p.restitution, linearDamping=0.0,
                 angularDamping=0.0,
+                # Bullet's friction is a velocity constraint: under a steady sideways load a
+                # resting end cap creeps (a robot at rest slid 2.7 mm in 30 s, ~0.1 mm/s);
+                # the friction anchor holds a sticking contact in place (10 um in 30 s).
+                frictionAnchor=1,
                 localInertiaDiagonal=[inertia_t, inertia_t, inertia_a],
                 physicsClientId=c,
             )

@@ -515,8 +515,6 @@ def test_an_over_tensioned_cable_pays_out():
 
 
 # ---------------------------------------------------------------------- rest and stability
-@pytest.mark.xfail(strict=True, reason="with the cables on the rod surface a resting robot "
-                   "creeps about 0.1 mm/s along +x (2.7 mm in 30 s on face 0): open defect")
 @pytest.mark.parametrize("face", [0, 3])
 def test_resting_robot_stays_put(face):
     world = World()
@@ -619,8 +617,9 @@ def test_equilibria_are_cached_symmetric_and_at_rest():
     for eq in eqs:
         assert eq.kinetic_energy < 1e-6
         np.testing.assert_allclose(eq.nodes[:, :2].mean(axis=0), 0.0, atol=1e-9)
-        # the robot's symmetry maps ring faces onto each other: same sorted tensions (to
-        # 4 N: the settled robot still creeps, see test_resting_robot_stays_put)
+        # the robot's symmetry maps ring faces onto each other: the same sorted tensions, to
+        # 4 N: sticking end caps hold whichever of a range of frictional equilibria they
+        # settled into (measured: up to 3.1 N apart)
         np.testing.assert_allclose(np.sort(eq.tensions), np.sort(eqs[0].tensions), atol=4.0)
         assert (eq.tensions > 0).all()  # every cable taut at rest
     assert not eqs[0].nodes.flags.writeable
@@ -822,7 +821,9 @@ def test_robots_share_a_world():
     c = SuperBallRobot(alone, FULL_RANGE)
     c.place_on_face(0)
     _flop(alone, c, 0)
-    np.testing.assert_allclose(a.node_positions(), c.node_positions(), atol=1e-3)
+    # the same flop to 3 mm: the contact solver's order differs with two robots, and the
+    # friction anchors keep where each contact first stuck (measured 1.5 mm)
+    np.testing.assert_allclose(a.node_positions(), c.node_positions(), atol=3e-3)
     world.close()
     alone.close()
 
