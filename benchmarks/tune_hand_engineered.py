@@ -3,8 +3,9 @@
 The gait pulls the ground face's one actuated cable to NTRT's 45 rad and relaxes it
 (:mod:`sb3_mdgps.baselines.hand_engineered`).
 
-1. Pull angle: from rest on each ring face, the face's cable pulled to 40-45 rad for 3 s, then
-   relaxed for 3 s: which angles tip SUPERball onto the next ring face.
+1. Pull angle: from rest on each ring face, the face's cable pulled to 35-45 rad for 3 s, then
+   relaxed for 3 s, the other cables at the reset angle (7.5 rad) or at NTRT's 0 rad: which
+   angles tip SUPERball onto the next ring face.
 2. Timing: a grid of (contract, relax) seconds, 60 s from face 0, on the normal and the heavy
    robot (half cable speed): distance and forward flops.
 3. The chosen timing (``DEFAULT_TIMING``) for 60 s from every ring face, on flat ground, up
@@ -38,11 +39,12 @@ from sb3_mdgps.baselines.hand_engineered import (
 )
 
 RESULTS = Path(__file__).parent / "results"
-PULL_ANGLES = (40.0, 41.0, 43.0, 45.0)
+PULL_ANGLES = (35.0, 40.0, 41.0, 45.0)
+OTHERS = {"reset 7.5 rad": RESET_ACTION, "0 rad": -1.0}
 CONTRACT_GRID_S = (1.5, 2.0, 2.5, 3.0)
 RELAX_GRID_S = (0.3, 0.5, 1.0)
 SECONDS = 60.0
-SCENARIOS = ("normal", "uphill", "end_cap_failure")
+SCENARIOS = ("normal", "uphill", "end_cap_failure", "heavy")
 
 
 def _env(scenario: str = "normal") -> gym.Env:
@@ -51,23 +53,30 @@ def _env(scenario: str = "normal") -> gym.Env:
 
 
 def pull_search(env: gym.Env) -> list[dict]:
-    """Step 1: for every face and pull angle, whether the robot lands on the next face."""
+    """Step 1: for every face, pull angle and level of the other cables, whether the robot
+    lands on the next face."""
     rows = []
-    for face in range(6):
-        for theta in PULL_ANGLES:
-            _, info = env.reset(seed=0, options={"face": face})
-            start = info["com"]
-            action = np.full(12, RESET_ACTION, dtype=np.float32)
-            action[RING_FACE_MOTORS[face]] = 2.0 * theta / 45.0 - 1.0
-            rest = np.full(12, RESET_ACTION, dtype=np.float32)
-            for k in range(60):
-                _, _, _, _, info = env.step(action if k < 30 else rest)
-            landed = int(ground_ring_face(info["state"][None])[0])
-            rows.append({"face": face, "pull_rad": theta,
-                         "lands_on_next_face": landed == (face + 1) % 6,
-                         "dx": float(info["com"][0] - start[0]),
-                         "max_tension": info["max_tension"]})
+    for others, level in OTHERS.items():
+        for face in range(6):
+            for theta in PULL_ANGLES:
+                _, info = env.reset(seed=0, options={"face": face})
+                start = info["com"]
+                rest = np.full(12, level, dtype=np.float32)
+                action = rest.copy()
+                action[RING_FACE_MOTORS[face]] = 2.0 * theta / 45.0 - 1.0
+                for k in range(60):
+                    _, _, _, _, info = env.step(action if k < 30 else rest)
+                landed = int(ground_ring_face(info["state"][None])[0])
+                rows.append({"others": others, "face": face, "pull_rad": theta,
+                             "lands_on_next_face": landed == (face + 1) % 6,
+                             "dx": float(info["com"][0] - start[0]),
+                             "max_tension": info["max_tension"]})
     return rows
+
+
+def _flopping_faces(pulls: list[dict], others: str, theta: float) -> list[int]:
+    return [r["face"] for r in pulls
+            if r["others"] == others and r["pull_rad"] == theta and r["lands_on_next_face"]]
 
 
 def gait_run(env: gym.Env, timing: GaitTiming, face: int) -> dict:
@@ -113,9 +122,10 @@ def main() -> None:
     t0 = time.perf_counter()
     env = _env()
     pulls = pull_search(env)
-    for theta in PULL_ANGLES:
-        ok = [r["face"] for r in pulls if r["pull_rad"] == theta and r["lands_on_next_face"]]
-        print(f"pull to {theta:.0f} rad: flops from faces {ok}")
+    for others in OTHERS:
+        for theta in PULL_ANGLES:
+            print(f"others at {others}, pull to {theta:.0f} rad: flops from faces "
+                  f"{_flopping_faces(pulls, others, theta)}")
     grid = {}
     for robot in ("normal", "heavy"):
         renv = env if robot == "normal" else _env("heavy")
@@ -141,11 +151,12 @@ def main() -> None:
            "wall_s": time.perf_counter() - t0}
     (RESULTS / "hand_engineered_tuning.json").write_text(json.dumps(doc, indent=2) + "\n")
     lines = ["# Hand-engineered gait tuning (benchmarks/tune_hand_engineered.py)", "",
-             "One cable a flop, pulled to NTRT's 45 rad (command_range='motor').", "",
-             "| pull (rad) | faces that flop |", "|---:|---|"]
-    for theta in PULL_ANGLES:
-        ok = [r["face"] for r in pulls if r["pull_rad"] == theta and r["lands_on_next_face"]]
-        lines.append(f"| {theta:.0f} | {ok} |")
+             "One cable a flop, pulled to NTRT's 45 rad, the others at 0 rad "
+             "(command_range='motor').", "",
+             "| other cables at | pull (rad) | faces that flop |", "|---|---:|---|"]
+    for others in OTHERS:
+        for theta in PULL_ANGLES:
+            lines.append(f"| {others} | {theta:.0f} | {_flopping_faces(pulls, others, theta)} |")
     lines += ["", f"Timing grid, {SECONDS:.0f} s from face 0 (distance m / forward flops):", "",
               "| contract s | relax s | normal | heavy |", "|---:|---:|---:|---:|"]
     for g_n, g_h in zip(grid["normal"], grid["heavy"], strict=True):

@@ -12,10 +12,13 @@ recurrent ``state``: ``(start_face (n_envs,), step (n_envs,))``.
 
 One cable a flop, as the paper describes the gait.  The paper's clamp of the learning agent's
 commands (7.5-40 rad, rest lengths 0.59-0.88 m) stops just short of a flop: from rest on any
-ring face, the face's cable pulled to 40 rad does not tip SUPERball, to 41 rad it tips as it
-relaxes, to 43-45 rad while it pulls.  So the gait commands in NTRT's whole motor range
-(``command_range="motor"``, 0-45 rad): the face's cable to 45 rad, every other cable held at
-the reset angle (7.5 rad).  The timing was tuned in the simulator (see :data:`DEFAULT_TIMING`).
+ring face with the other cables at 7.5 rad, the face's cable pulled to 40 rad does not tip
+SUPERball, to 41 rad it does.  So the gait commands in NTRT's whole motor range
+(``command_range="motor"``, 0-45 rad): the face's cable to 45 rad, every other cable relaxed
+to NTRT's 0 rad (0.95 m).  With the others at 7.5 rad the gait rolls on flat ground but does
+not climb the 0.1 rad slope; relaxed to 0 rad it does
+(benchmarks/results/hand_engineered_tuning.md).  The timing was tuned in the simulator (see
+:data:`DEFAULT_TIMING`).
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ RESET_ACTION: float = float(motor_angles_to_action(
     NORMAL.initial_motor_angle,
     NORMAL.replace(motor_min_angle=NORMAL.spool_min_angle, motor_max_angle=NORMAL.spool_max_angle),
 ))
-TUNED_CONTRACT_S, TUNED_RELAX_S = 2.5, 0.5
+TUNED_CONTRACT_S, TUNED_RELAX_S = 2.5, 1.0
 
 
 @dataclass(frozen=True)
@@ -51,13 +54,13 @@ class GaitTiming:
     face's cable is commanded to ``contract_action`` (the motor reels in at its speed limit
     and then holds); for the following ``relax_s`` it goes back to ``relaxed_action`` while
     the robot tips, lands and settles; then the next ring face starts.  Every other cable
-    stays at ``relaxed_action``, the reset angle.
+    stays at ``relaxed_action`` (default 0 rad).
     """
 
     contract_s: float
     relax_s: float
     contract_action: float = 1.0
-    relaxed_action: float = RESET_ACTION
+    relaxed_action: float = -1.0
 
     def __post_init__(self) -> None:
         for name in ("contract_s", "relax_s"):
@@ -83,8 +86,9 @@ DEFAULT_TIMING = GaitTiming(contract_s=TUNED_CONTRACT_S, relax_s=TUNED_RELAX_S)
 
 #: The env options the gait runs with: the 96-D state (to find the start face), no noise,
 #: NTRT's whole motor range.  No safe-action projection: the safe set lives in the agent's
-#: command range; the gait's two settings (all at rest, one cable at 45 rad) are each below
-#: the 250 N limit in the static tension model (tests/evaluation/test_eval_baselines.py).
+#: command range; the gait's two settings (all at 0 rad: 60 N; one cable at 45 rad: 181 N)
+#: are below the 250 N limit in the static tension model
+#: (tests/evaluation/test_eval_baselines.py).
 GAIT_ENV_KWARGS: dict[str, Any] = {**OPEN_LOOP_ENV_KWARGS, "command_range": "motor",
                                    "safe_actions": False}
 

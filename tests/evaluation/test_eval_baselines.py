@@ -22,7 +22,6 @@ from sb3_mdgps.baselines import (
     train_sb3,
 )
 from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, RING_FACE_NODES
-from sb3_mdgps.baselines.hand_engineered import RESET_ACTION
 
 
 def _rotation_to(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -68,7 +67,7 @@ def test_gait_timetable():
     for step, action in enumerate(seen):
         flop, phase = divmod(step, 5)
         face = (2 + flop) % 6
-        expected = np.full(12, RESET_ACTION, dtype=np.float32)
+        expected = np.full(12, -1.0, dtype=np.float32)
         if phase < 3:  # contract the face's one cable, then relax it
             expected[RING_FACE_MOTORS[face]] = 1.0
         np.testing.assert_array_equal(action, expected, err_msg=f"step {step}")
@@ -176,3 +175,19 @@ def test_mdgps_global_policy_loads_like_an_sb3_model(tmp_path):
     obs = np.array([[0.5, -0.2, 0.1, 0.0]], dtype=np.float32)
     np.testing.assert_array_equal(back.predict(obs)[0], model.predict(obs, deterministic=True)[0])
     assert back.env_kwargs == {"obs_noise": 0.0}
+
+
+def test_gait_settings_are_under_the_safety_limit():
+    """The gait's two kinds of setting (every cable at NTRT's 0 rad; one ring-face cable at
+    45 rad, the rest at 0 rad) stay under the hardware's 250 N in the static tension model
+    the safe set is built with, though the gait runs outside the agent's command range."""
+    from envs.safety.tension_model import TensionModel
+    from envs.superball.params import NORMAL
+
+    relaxed = NORMAL.angle_to_rest_length(NORMAL.spool_min_angle)
+    rest = np.full((7, 12), relaxed)
+    for face, motor in enumerate(RING_FACE_MOTORS):
+        rest[face + 1, motor] = NORMAL.angle_to_rest_length(NORMAL.spool_max_angle)
+    largest = TensionModel(NORMAL).tensions(rest).max(axis=1)
+    assert (largest < NORMAL.safe_tension_limit).all()
+    assert largest[1:].min() > 2 * largest[0]  # the pulled cable does carry the load
