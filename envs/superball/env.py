@@ -119,9 +119,9 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         command_range: the motor angles the actions [-1, 1] span: ``"agent"`` (default) the
             paper's agent clamp, ``params.motor_min_angle``..``motor_max_angle``
             (7.5-40 rad); ``"motor"`` NTRT's whole spool range, ``spool_min_angle``..
-            ``spool_max_angle`` (0-45 rad), which the hand-engineered gait needs (one ring-face
-            cable pulled to 40 rad does not tip SUPERball, to 41-45 rad it does).  The reset
-            angles are the same either way.
+            ``spool_max_angle`` (0-45 rad), which the hand-engineered gait uses (its other
+            cables at 0 rad let one ring-face cable tip SUPERball up the 0.1 rad slope too).
+            The reset angles are the same either way.
         physics_dt: physics step (s); ``None`` takes the world's default.
         safe_actions: keep the cable tensions safe (Sec. IV.A; on by default, as in the
             paper's training and tests): an action whose static tensions exceed

@@ -10,14 +10,12 @@ The controller is open loop except for one look at the 96-D state at the first s
 the start face (so it asks for ``observation_mode="state"``). Its clock lives in SB3's
 recurrent ``state``: ``(start_face (n_envs,), step (n_envs,))``.
 
-One cable a flop, as the paper describes the gait.  The paper's clamp of the learning agent's
-commands (7.5-40 rad, rest lengths 0.59-0.88 m) stops just short of a flop: from rest on any
-ring face with the other cables at 7.5 rad, the face's cable pulled to 40 rad does not tip
-SUPERball, to 41 rad it does.  So the gait commands in NTRT's whole motor range
-(``command_range="motor"``, 0-45 rad): the face's cable to 45 rad, every other cable relaxed
-to NTRT's 0 rad (0.95 m).  With the others at 7.5 rad the gait rolls on flat ground but does
-not climb the 0.1 rad slope; relaxed to 0 rad it does
-(benchmarks/results/hand_engineered_tuning.md).  The timing was tuned in the simulator (see
+One cable a flop, as the paper describes the gait.  Within the paper's clamp of the learning
+agent's commands (7.5-40 rad, rest lengths 0.59-0.88 m) the face's cable tips SUPERball on
+flat ground (from every ring face at 40 rad, not at 35 rad) but not up the 0.1 rad slope.  So
+the gait commands in NTRT's whole motor range (``command_range="motor"``, 0-45 rad): the
+face's cable to 45 rad, every other cable relaxed to NTRT's 0 rad (0.95 m), which climbs the
+slope too (benchmarks/results/hand_engineered_tuning.md).  The timing was tuned in the simulator (see
 :data:`DEFAULT_TIMING`).
 """
 

@@ -11,7 +11,7 @@ from sb3_mdgps.evaluation import evaluate
 from sb3_mdgps.evaluation.harness import rollout
 
 #: s, the longest the gait may take for one flop ("one face transition every few seconds");
-#: its period is 3 s.
+#: its period is 3.5 s.
 MAX_WAIT_S = 4.0
 
 
