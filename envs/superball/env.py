@@ -33,6 +33,7 @@ from envs.superball.sensors import (
     SensorNoise,
     check_observation_mode,
     end_cap_sensor_mask,
+    noise_spans,
     observation_bounds,
     periodic_sensor_mask,
 )
@@ -122,6 +123,10 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             ``spool_max_angle`` (0-45 rad), which the hand-engineered gait uses (its other
             cables at 0 rad let one ring-face cable tip SUPERball up the 0.1 rad slope too).
             The reset angles are the same either way.
+        noise_reference: what ``obs_noise`` is a fraction of: ``"nominal"`` (default, the
+            paper's code: each signal's nominal span, accelerometers 20 m/s^2, motor
+            positions their stroke; :func:`envs.superball.sensors.noise_spans`) or
+            ``"full_scale"`` (each sensor's measuring range, the earlier model).
         physics_dt: physics step (s); ``None`` takes the world's default.
         safe_actions: keep the cable tensions safe (Sec. IV.A; on by default, as in the
             paper's training and tests): an action whose static tensions exceed
@@ -161,6 +166,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         action_weight: float = DEFAULT_ACTION_WEIGHT,
         state_velocities: str = "instantaneous",
         command_range: str = "agent",
+        noise_reference: str = "nominal",
         physics_dt: float | None = None,
         safe_actions: bool = True,
         action_projector: ActionProjector | None = None,
@@ -231,6 +237,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             dropout=self.scenario.obs_dropout,
             frozen=self._failed_mask,
             periodic=periodic_sensor_mask(self.observation_mode),
+            span=noise_spans(self.observation_mode, self.params, noise_reference),
         )
 
         if not isinstance(safe_actions, (bool, np.bool_)):

@@ -21,8 +21,9 @@ Conventions
   vertically therefore reads ``+|g|`` at its upper cap and ``-|g|`` at its lower cap.  The
   acceleration ``a`` the env passes in is the mean over the last control period (a box
   filter matched to the 10 Hz sampling), so contact impulses do not alias into the reading.
-* Every sensor has a measuring range (:func:`observation_bounds`); readings saturate there,
-  and the noise model scales with it.
+* Every sensor has a measuring range (:func:`observation_bounds`); readings saturate there.
+  The noise scales with a different, nominal span per signal (:func:`noise_spans`): the
+  paper's code took 10 % of ``+-1 g`` for its accelerometers, not of their full scale.
 """
 
 from __future__ import annotations
@@ -51,6 +52,29 @@ STATE_POSITION_RANGE_PER_ROD_LENGTH = 1.0
 STATE_VELOCITY_RANGE = 5.0
 #: Margin on the motor speed for the motor-velocity range of the 96-D state.
 MOTOR_SPEED_MARGIN = 1.05
+
+# --- nominal spans the noise scales with (one place, with units) ---------------------------
+# The paper's text: Gaussian noise of "variance 10 % of the range of the observation".  Its
+# code (gps_superball_public, the accelerometer run's hyperparams.py and agent_superball.py):
+# a standard deviation of 0.1 x a nominal range per signal type, accelerations 20 m/s^2 and
+# motor positions their stroke.  We follow the code.  Where it gives no figure the span is
+# what a rolling gait covers (benchmarks/sensor_spans.py: the hand-engineered gait, 60 s from
+# every ring face, the 1st-99th percentile span pooled over the channels, rounded).
+#: m/s^2, accelerometers: +-1 g, the paper's code (the gait covers 17.7).
+ACCEL_NOISE_SPAN = 20.0
+#: rad, rod elevation (the gait covers 1.64).
+ELEVATION_NOISE_SPAN = 1.6
+#: rad, rod heading (the gait covers 5.56 of the 2 pi circle).
+ROTATION_NOISE_SPAN = 5.6
+#: rad/s, rod elevation and heading rates (the gait covers 1.94 and 1.89).
+ANGLE_RATE_NOISE_SPAN = 2.0
+#: m and m/s, node positions and velocities of the 96-D state (the gait covers 1.98, 1.88).
+STATE_POSITION_NOISE_SPAN = 2.0
+STATE_VELOCITY_NOISE_SPAN = 2.0
+#: How a noise level is read: ``"nominal"`` (the default, the paper's code: a fraction of
+#: :func:`noise_spans`) or ``"full_scale"`` (a fraction of each sensor's measuring range,
+#: this package's model before; 3.9x more noise on the accelerometers).
+NOISE_REFERENCES = ("nominal", "full_scale")
 
 OBSERVATION_MODES = ("full", "limited", "state")
 
@@ -177,6 +201,37 @@ def observation_bounds(mode: str, params: SuperBallParams) -> tuple[np.ndarray, 
     return low, high
 
 
+def noise_spans(mode: str, params: SuperBallParams, reference: str = "nominal") -> np.ndarray:
+    """Per-dimension span (float64) the noise standard deviation is a fraction of.
+
+    ``"nominal"``: the module's ``*_NOISE_SPAN`` constants; motor positions their stroke,
+    the agent's command range (``motor_max_angle - motor_min_angle``, the paper's code's
+    cable-length stroke); motor velocities twice the motor speed.  ``"full_scale"``: the
+    measuring range of :func:`observation_bounds`.
+    """
+    if reference not in NOISE_REFERENCES:
+        raise ValueError(f"noise_reference must be one of {NOISE_REFERENCES}, got {reference!r}")
+    low, high = observation_bounds(mode, params)
+    if reference == "full_scale":
+        return high - low
+    stroke = params.motor_max_angle - params.motor_min_angle
+    if mode == "limited":
+        return np.full(LIMITED_DIM, ACCEL_NOISE_SPAN)
+    if mode == "full":
+        span = np.empty(FULL_DIM)
+        span[FULL_MOTOR_POS] = stroke
+        span[FULL_ELEVATION] = ELEVATION_NOISE_SPAN
+        span[FULL_ROTATION] = ROTATION_NOISE_SPAN
+        span[FULL_ELEVATION_RATE] = span[FULL_ROTATION_RATE] = ANGLE_RATE_NOISE_SPAN
+        return span
+    span = np.empty(STATE_DIM)
+    span[NODE_POS] = STATE_POSITION_NOISE_SPAN
+    span[NODE_VEL] = STATE_VELOCITY_NOISE_SPAN
+    span[MOTOR_POS] = stroke
+    span[MOTOR_VEL] = 2.0 * params.motor_speed
+    return span
+
+
 def periodic_sensor_mask(mode: str) -> np.ndarray:
     """Boolean mask of the observation dimensions that are headings (they wrap, not saturate)."""
     mask = np.zeros(OBSERVATION_DIMS[check_observation_mode(mode)], dtype=bool)
@@ -214,7 +269,8 @@ class SensorNoise:
     """Noise, dropout and failed-sensor model of the observation (paper, appendix A).
 
     Each reading gets zero-mean Gaussian noise with standard deviation ``noise`` times its
-    sensor's range (``high - low``), then saturates at the range, except for the angles in
+    signal's ``span`` (default the sensor's range ``high - low``; the env passes the nominal
+    spans of :func:`noise_spans`), then saturates at the range, except for the angles in
     ``periodic`` (a heading), which wrap around it instead.  With probability
     ``dropout`` the whole observation is dropped and the previous one repeated; the
     dimensions in ``frozen`` (a failed end cap's sensors) always read as dropped, so they
@@ -236,6 +292,7 @@ class SensorNoise:
         dropout: float = 0.0,
         frozen: np.ndarray | None = None,
         periodic: np.ndarray | None = None,
+        span: np.ndarray | None = None,
     ) -> None:
         if not (math.isfinite(noise) and noise >= 0.0):
             raise ValueError(f"obs_noise must be a finite fraction >= 0, got {noise!r}")
@@ -249,7 +306,11 @@ class SensorNoise:
         self.dropout = float(dropout)
         self.frozen = self._mask("frozen", frozen)
         self.periodic = self._mask("periodic", periodic)
-        self._std = self.noise * (self.high - self.low)
+        span = self.high - self.low if span is None else np.asarray(span, dtype=np.float64)
+        if span.shape != self.low.shape or not (np.isfinite(span).all() and (span > 0).all()):
+            raise ValueError(f"noise span must be finite and > 0 with shape {self.low.shape}")
+        self.span = span
+        self._std = self.noise * span
         self._no_draws = np.zeros(self.low.shape)
 
     def _mask(self, name: str, mask: np.ndarray | None) -> np.ndarray:

@@ -274,8 +274,7 @@ def test_noise_level_matches_setting(make_env):
     env = make_env("limited", obs_noise=0.1, obs_dropout=0.0)
     clean = make_env("limited", "noise_0").reset(options={"face": 3})[0]
     noisy = np.array([env.reset(seed=s, options={"face": 3})[0] for s in range(300)])
-    span = env.observation_space.high - env.observation_space.low
-    err = (noisy - clean) / span
+    err = (noisy - clean) / 20.0  # the accelerometers' nominal span, +-1 g (paper's code)
     assert err.std() == pytest.approx(0.1, rel=0.05)
     assert abs(err.mean()) < 0.01
 

@@ -283,3 +283,36 @@ def test_noise_is_reproducible_from_the_generator():
 def test_bad_noise_settings_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
         _wide_noise(**kwargs)
+
+
+def test_noise_spans_follow_the_papers_code():
+    """10 % noise is 2.0 m/s^2 on an accelerometer (the paper's code: 0.1 x 20 m/s^2, +-1 g),
+    not 10 % of its +-4 g full scale, and 10 % of the stroke on a motor position."""
+    from envs.superball.sensors import ACCEL_RANGE, noise_spans
+
+    limited = noise_spans("limited", NORMAL)
+    np.testing.assert_allclose(0.1 * limited, 2.0)
+    np.testing.assert_allclose(noise_spans("limited", NORMAL, "full_scale"), 2 * ACCEL_RANGE)
+    full = noise_spans("full", NORMAL)
+    np.testing.assert_allclose(full[:12], NORMAL.motor_max_angle - NORMAL.motor_min_angle)
+    assert (full > 0).all() and noise_spans("state", NORMAL).shape == (96,)
+    with pytest.raises(ValueError, match="noise_reference"):
+        noise_spans("limited", NORMAL, "sensor")
+
+
+@pytest.mark.parametrize(("reference", "expected"), [("nominal", 2.0), ("full_scale", 7.85)])
+def test_a_resting_robots_accelerometers_carry_the_configured_noise(reference, expected):
+    """At rest the clean readings are constant, so what varies is the noise: its standard
+    deviation at obs_noise 0.1 is 2.0 m/s^2 (nominal) or 7.85 m/s^2 (full scale)."""
+    import gymnasium as gym
+
+    env = gym.make("SuperBall-v0", observation_mode="limited", obs_noise=0.1, obs_dropout=0.0,
+                   noise_reference=reference, safe_actions=False)
+    env.reset(seed=3, options={"face": 0})
+    hold = -np.ones(12, dtype=np.float32)
+    for _ in range(20):  # settle under the held command
+        env.step(hold)
+    obs = np.array([env.step(hold)[0] for _ in range(150)])
+    env.close()
+    std = (obs - obs.mean(axis=0)).std()
+    assert std == pytest.approx(expected, rel=0.1)
