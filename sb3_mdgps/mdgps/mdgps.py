@@ -82,8 +82,11 @@ S_STEP_TARGETS = ("controller", "policy_step")
 #: (:func:`sb3_mdgps.local.solve_kl_constrained_per_step`), so the budget cannot pile up on
 #: a segment's first steps.
 KL_CONSTRAINTS = ("total", "per_step")
-#: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2)).  At 1,
-#: on SuperBall-v0's 15 samples of a 96-D state, the prior's 110 pseudo-counts of one
+#: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2), 110 on
+#: SuperBall-v0).  The paper's code's policy prior (a GMM prior with m = 1, n0 about 1) is
+#: worth about one sample, i.e. a strength of about 1/110 = 0.009 here: 0.05 is about 5.5
+#: such samples, 1 about 110.  At 1, on SuperBall-v0's 15 samples of a 96-D state, the
+#: prior's 110 pseudo-counts of one
 #: time-invariant fit dominated each step's fit: the linearised policy missed the network's
 #: own actions at the samples by 0.26 on average (0.84 for the worst condition-segment;
 #: actions in [-1, 1]), and every S-step pulled the network towards that blur; at 0.05 the
