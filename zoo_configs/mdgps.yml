@@ -63,6 +63,17 @@ SuperBall-v0/limited:
   env_kwargs:
     observation_mode: limited
 
+# The paper's code's accelerometer run: the limited observation, warm-started from a finished
+# full-observation run's local controllers (they act on the 96-D state), which iteration 0
+# samples; 50 iterations, 30,000 S-step minibatches.  Name the source on the command line:
+#   -params init_controllers:logs/mdgps/SuperBall-v0_1   (a run folder or a saved model)
+# 50 iterations sample 5 x 4,500 + 45 x 9,000 = 427,500 env steps.
+SuperBall-v0/limited_warm:
+  n_timesteps: 427500
+  policy_train_steps: 30000
+  env_kwargs:
+    observation_mode: limited
+
 # The paper's one-state policy (Table I column 3): limited observation, trained from ring face
 # 0 alone with a longer chain of six sequential 5-s segments (30 s), each starting 3
 # iterations after the one before: 35 iterations sample

@@ -39,6 +39,7 @@ from sb3_mdgps.mdgps.protocol import (
 )
 from sb3_mdgps.mdgps.sampling import Actor, SegmentRollout, restore_end_state, run_segment
 from sb3_mdgps.mdgps.supervised import train_global_policy
+from sb3_mdgps.mdgps.warm_start import check_controllers, load_controllers
 
 SelfMDGPS = TypeVar("SelfMDGPS", bound="MDGPS")
 Key = tuple[int, int]  # (condition, segment)
@@ -163,6 +164,11 @@ class MDGPS(BaseAlgorithm):
     :param on_policy_from: first iteration that samples the global policy instead of the
         local controllers (None: never).
     :param init_var: variance of the initial controllers u ~ N(0, init_var I).
+    :param init_controllers: start from another run's local controllers instead (they act on
+        the state, so a full-observation run's serve a limited-observation run): an MDGPS
+        model, a path to a saved one or to a run folder holding one
+        (:mod:`sb3_mdgps.mdgps.warm_start`).  The paper's code trained its accelerometer
+        policy this way.  With ``on_policy_from`` >= 1 iteration 0 samples them.
     :param base_kl_step: KL bound per time step; epsilon = base_kl_step * step_mult * T.
     :param min_step_mult: lower bound of the step multiplier (paper's SUPERball code: 0.1;
         see :data:`DEFAULT_MIN_STEP_MULT`).
@@ -225,6 +231,7 @@ class MDGPS(BaseAlgorithm):
         segment_delay: int = 5,
         on_policy_from: int | None = 1,
         init_var: float = 1.0,
+        init_controllers: Any = None,
         base_kl_step: float = 1.0,
         min_step_mult: float = DEFAULT_MIN_STEP_MULT,
         max_step_mult: float = 10.0,
@@ -332,6 +339,10 @@ class MDGPS(BaseAlgorithm):
         self.segment_delay = int(segment_delay)
         self.on_policy_from = on_policy_from
         self.init_var = float(init_var)
+        # a path is kept (and saved) as given; a model or list is only read at set-up
+        self.init_controllers = (os.fspath(init_controllers)
+                                 if isinstance(init_controllers, (str, os.PathLike)) else None)
+        self._init_controllers_source = init_controllers
         self.base_kl_step = float(base_kl_step)
         self.min_step_mult = float(min_step_mult)
         self.max_step_mult = float(max_step_mult)
@@ -374,15 +385,20 @@ class MDGPS(BaseAlgorithm):
         dX = len(state_from_info(info, type(env.unwrapped).__name__))
         dU = int(np.prod(self.action_space.shape))
         C, L, T = env.unwrapped.n_conditions, self.n_segments, self.segment_steps
+        if self._init_controllers_source is not None:
+            controllers = check_controllers(load_controllers(self._init_controllers_source),
+                                            C, L, T, dX, dU)
+        else:
+            controllers = [
+                [LinearGaussianPolicy.constant(T, dX, dU, self.init_var) for _ in range(L)]
+                for _ in range(C)
+            ]
         self._train_state = {
             "iteration": 0,
             "dX": dX,
             "dU": dU,
             "n_conditions": int(C),
-            "controllers": [
-                [LinearGaussianPolicy.constant(T, dX, dU, self.init_var) for _ in range(L)]
-                for _ in range(C)
-            ],
+            "controllers": controllers,
             "dynamics_priors": [
                 [local_ops.make_dynamics_prior(self.dynamics_prior_kwargs) for _ in range(L)]
                 for _ in range(C)
@@ -444,6 +460,10 @@ class MDGPS(BaseAlgorithm):
         if model._train_state is None:
             raise ValueError(f"{path} holds no MDGPS training state (another algorithm's save?)")
         return model
+
+    def _excluded_save_params(self) -> list[str]:
+        # the warm start's source (possibly a whole model) was read into the controllers
+        return [*super()._excluded_save_params(), "_init_controllers_source"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []

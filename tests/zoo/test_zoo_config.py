@@ -144,3 +144,14 @@ def test_file_errors(tmp_path):
         build_config("ppo", "PointMass-v0", path)
     with pytest.raises(ConfigError, match="unknown algo 'ddpg'"):
         build_config("ddpg", "PointMass-v0")
+
+
+def test_the_warm_started_limited_variant_is_the_papers_accelerometer_run():
+    """50 iterations (427,500 env steps), 30,000 S-step minibatches, limited observation;
+    the controllers' source comes from the command line."""
+    config = build_config("mdgps", "SuperBall-v0", default_config_dir() / "mdgps.yml",
+                          "limited_warm", hyperparams={"init_controllers": "logs/run"})
+    assert config.n_timesteps == 427_500
+    assert config.algo_kwargs["policy_train_steps"] == 30_000
+    assert config.algo_kwargs["init_controllers"] == "logs/run"
+    assert config.env_kwargs["observation_mode"] == "limited"
