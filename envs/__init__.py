@@ -5,6 +5,9 @@ from gymnasium.envs.registration import register, registry
 _ENVS = {
     "SuperBall-v0": ("envs.superball.env:SuperBallEnv", 600),
     "PointMass-v0": ("envs.point_mass:PointMassEnv", None),
+    "PendulumBalance-v0": ("envs.control_suite:PendulumBalanceEnv", None),
+    "CartPoleBalance-v0": ("envs.control_suite:CartPoleBalanceEnv", None),
+    "BoundedIntegrator-v0": ("envs.control_suite:BoundedIntegratorEnv", None),
 }
 
 for _env_id, (_entry_point, _steps) in _ENVS.items():
