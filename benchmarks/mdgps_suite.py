@@ -1,0 +1,97 @@
+"""MDGPS with default arguments on the control suite: how close its global policy gets to
+each task's reference optimum, iteration by iteration, and whether it stays there.
+
+For every task of :mod:`envs.control_suite`, ``MDGPS(env_id, seed=s)`` (the defaults: 15
+samples, 2 segments of 50 steps, ...) runs ``--iterations`` iterations; after each, the
+deterministic global policy runs from every condition on the noise-free task and its cost is
+divided by :func:`envs.control_suite.reference_cost` over the same 100 steps.  Reported per
+iteration: the worst start's ratio.
+
+Run: ``python benchmarks/mdgps_suite.py [--iterations 12] [--seeds 0]``.  Writes
+``benchmarks/results/mdgps_suite.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+
+import envs  # noqa: F401  (registers the tasks)
+from envs.control_suite import reference_cost
+from sb3_mdgps.mdgps import MDGPS
+
+RESULTS = Path(__file__).parent / "results"
+TASKS = ("PendulumBalance-v0", "CartPoleBalance-v0", "BoundedIntegrator-v0")
+
+
+def policy_costs(model: MDGPS, env: gym.Env, horizon: int) -> np.ndarray:
+    raw, costs = env.unwrapped, []
+    for c in range(raw.n_conditions):
+        obs, _ = env.reset(seed=c, options={"condition": c})
+        total = 0.0
+        for _ in range(horizon):
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, *_ = env.step(action)
+            total -= float(reward)
+        costs.append(total)
+    return np.array(costs)
+
+
+class _PerIteration(BaseCallback):
+    def __init__(self, env: gym.Env, reference: np.ndarray, horizon: int) -> None:
+        super().__init__()
+        self.env, self.reference, self.horizon = env, reference, horizon
+        self.ratios: list[list[float]] = []
+        self._seen = 0
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        it = self.model.iteration
+        if it > self._seen:
+            self._seen = it
+            self.ratios.append((policy_costs(self.model, self.env, self.horizon)
+                                / self.reference).tolist())
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--iterations", type=int, default=12)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--tasks", nargs="+", default=list(TASKS))
+    args = p.parse_args()
+    th.set_num_threads(1)
+    out = {"iterations": args.iterations, "runs": []}
+    for task in args.tasks:
+        env = gym.make(task, obs_noise=0.0) if task == "BoundedIntegrator-v0" else gym.make(task)
+        probe = MDGPS(task, seed=0, _init_setup_model=False)
+        horizon = probe.n_segments * probe.segment_steps
+        reference = np.array([reference_cost(env.unwrapped, c, horizon)[0]
+                              for c in range(env.unwrapped.n_conditions)])
+        for seed in args.seeds:
+            t0 = time.perf_counter()
+            model = MDGPS(task, n_iterations=args.iterations, seed=seed)
+            cb = _PerIteration(env, reference, horizon)
+            model.learn(callback=cb)
+            cb.ratios.append((policy_costs(model, env, horizon) / reference).tolist())
+            worst = [max(r) for r in cb.ratios]
+            out["runs"].append({"task": task, "seed": seed, "reference": reference.tolist(),
+                                "ratios": cb.ratios, "worst": worst,
+                                "wall_s": time.perf_counter() - t0})
+            print(f"{task} seed {seed}: worst start / reference per iteration "
+                  f"{np.round(worst, 2).tolist()} ({time.perf_counter() - t0:.0f} s)",
+                  flush=True)
+            RESULTS.mkdir(exist_ok=True)
+            (RESULTS / "mdgps_suite.json").write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
