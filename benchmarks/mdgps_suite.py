@@ -7,13 +7,14 @@ deterministic global policy runs from every condition on the noise-free task and
 divided by :func:`envs.control_suite.reference_cost` over the same 100 steps.  Reported per
 iteration: the worst start's ratio.
 
-Run: ``python benchmarks/mdgps_suite.py [--iterations 12] [--seeds 0]``.  Writes
-``benchmarks/results/mdgps_suite.json``.
+Run: ``python benchmarks/mdgps_suite.py [--iterations 12] [--seeds 0] [--params NAME=VALUE ...]
+[--out FILE]``.  Writes ``benchmarks/results/mdgps_suite.json`` (or ``FILE``).
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import time
 from pathlib import Path
@@ -67,9 +68,13 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=12)
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--tasks", nargs="+", default=list(TASKS))
+    p.add_argument("--params", nargs="*", default=[], metavar="NAME=VALUE",
+                   help="MDGPS arguments over the defaults (Python literals)")
+    p.add_argument("--out", default="mdgps_suite.json", help="results file name")
     args = p.parse_args()
+    params = {k: ast.literal_eval(v) for k, v in (s.split("=", 1) for s in args.params)}
     th.set_num_threads(1)
-    out = {"iterations": args.iterations, "runs": []}
+    out = {"iterations": args.iterations, "params": params, "runs": []}
     for task in args.tasks:
         env = gym.make(task, obs_noise=0.0) if task == "BoundedIntegrator-v0" else gym.make(task)
         probe = MDGPS(task, seed=0, _init_setup_model=False)
@@ -78,7 +83,7 @@ def main() -> None:
                               for c in range(env.unwrapped.n_conditions)])
         for seed in args.seeds:
             t0 = time.perf_counter()
-            model = MDGPS(task, n_iterations=args.iterations, seed=seed)
+            model = MDGPS(task, n_iterations=args.iterations, seed=seed, **params)
             cb = _PerIteration(env, reference, horizon)
             model.learn(callback=cb)
             cb.ratios.append((policy_costs(model, env, horizon) / reference).tolist())
@@ -90,7 +95,7 @@ def main() -> None:
                   f"{np.round(worst, 2).tolist()} ({time.perf_counter() - t0:.0f} s)",
                   flush=True)
             RESULTS.mkdir(exist_ok=True)
-            (RESULTS / "mdgps_suite.json").write_text(json.dumps(out, indent=2) + "\n")
+            (RESULTS / args.out).write_text(json.dumps(out, indent=2) + "\n")
 
 
 if __name__ == "__main__":
