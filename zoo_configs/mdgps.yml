@@ -1,7 +1,9 @@
 # MDGPS (sb3_mdgps.MDGPS) hyperparameters in rl-baselines3-zoo's format.
 # Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
-# MDGPS samples through the gymnasium env itself: n_envs must be 1 and normalize false
-# (the global policy normalises its own inputs, frozen after the first S-step).
+# MDGPS samples through the gymnasium envs themselves: normalize must be false (the global
+# policy normalises its own inputs, frozen after the first S-step).  n_envs: N runs each
+# iteration's samples, dynamics fits and C-steps on N worker processes, one env each, with
+# the same result for every N (sb3_mdgps/mdgps/workers.py); 1 runs them in this process.
 
 default:
   policy: MlpPolicy

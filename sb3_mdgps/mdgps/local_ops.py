@@ -1,11 +1,19 @@
 """The calls MDGPS makes into :mod:`sb3_mdgps.local` (dynamics fitting, C-step, Laplace cost
-estimates), gathered in one place so the algorithm reads as the paper's Algorithm 2."""
+estimates), gathered in one place so the algorithm reads as the paper's Algorithm 2.
+
+:func:`fit_task` and :func:`c_step_task` are one condition-segment's share of an iteration
+(Algorithm 2, lines 11-14): everything they need travels in their task, so they run the same
+in this process or on a worker (:mod:`sb3_mdgps.mdgps.workers`).
+"""
 
 from __future__ import annotations
 
 import math
+import time
+from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from sb3_mdgps.local import (
@@ -16,6 +24,27 @@ from sb3_mdgps.local import (
     kl_constrained_lqr,
     solve_kl_constrained_per_step,
 )
+from sb3_mdgps.mdgps.linearize import linearize_policy
+from sb3_mdgps.mdgps.protocol import check_cost_output
+
+#: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
+NEW_MULT_BOUNDS = (0.1, 5.0)
+
+
+def next_step_mult(
+    step_mult: float, predicted: float, actual: float, bounds: tuple[float, float]
+) -> float:
+    """Classic step rule: fit a quadratic to the improvement predicted by the local model and
+    the one measured, and move the step multiplier towards its optimum,
+    new = predicted / (2 max(1e-4, predicted - actual)), clipped to [0.1, 5] per iteration
+    and the result to ``bounds``.  Actual = predicted keeps growing the step; a worse cost
+    than before (actual < 0) shrinks it.  Where either improvement is not finite (the
+    fitted model's forward pass overflowed) nothing is measured and the step stays."""
+    if not (math.isfinite(predicted) and math.isfinite(actual)):
+        return float(step_mult)
+    new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
+    new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
+    return float(np.clip(step_mult * new_mult, *bounds))
 
 
 def expected_cost(
@@ -71,3 +100,135 @@ def fit_dynamics_with_prior(
 
     prior.update(X, U)
     return fit_dynamics(X, U, prior=prior, relative_regularization=relative_regularization)
+
+
+@dataclass
+class FitTask:
+    """One condition-segment's samples and dynamics prior (Algorithm 2, line 11)."""
+
+    X: np.ndarray  # (N, T + 1, dX)
+    U: np.ndarray  # (N, T, dU)
+    prior: Any  # GMMPrior; the task updates (a copy of) it
+    regularization: float  # relative ridge of the fit (MDGPS's dynamics_regularization)
+
+
+@dataclass
+class FitResult:
+    """The cost expansion, the fitted dynamics and the updated prior of one task."""
+
+    cost: QuadraticCost
+    dynamics: LinearDynamics
+    prior: Any
+    sample_cost: np.ndarray  # (N,) each sample's total cost
+    seconds: dict[str, float] = field(default_factory=dict)  # by phase ("cost", "prior", "fit")
+
+
+def fit_task(env: gym.Env, task: FitTask) -> FitResult:
+    """Expand the env's cost around each sample to second order (averaged over samples),
+    update the prior with the transitions and fit the dynamics under it."""
+    raw = env.unwrapped
+    name = type(raw).__name__
+    X, U = task.X, task.U
+    T, dX, dU = U.shape[1], X.shape[2], U.shape[2]
+    t0 = time.perf_counter()
+    derivs = [check_cost_output(raw.cost(x[:T], u), T, dX, dU, name)
+              for x, u in zip(X, U, strict=True)]
+    stacked = [np.stack([d[j] for d in derivs]) for j in range(6)]
+    cost = QuadraticCost.from_derivatives(X[:, :T], U, *stacked)
+    t1 = time.perf_counter()
+    task.prior.update(X, U)
+    t2 = time.perf_counter()
+    from sb3_mdgps.local import fit_dynamics
+
+    dynamics = fit_dynamics(
+        X, U, prior=task.prior, relative_regularization=task.regularization
+    )
+    t3 = time.perf_counter()
+    return FitResult(cost, dynamics, task.prior, stacked[0].sum(axis=1),
+                     {"cost": t1 - t0, "prior": t2 - t1, "fit": t3 - t2})
+
+
+@dataclass
+class CStepTask:
+    """What one condition-segment's C-step needs (Algorithm 2, lines 12-14): its samples'
+    states, the global policy's actions there (as the fit uses them), its model, and the
+    step rule's state from the last iteration."""
+
+    X: np.ndarray  # (N, T, dX)
+    policy_actions: np.ndarray  # (N, T, dU)
+    action_var: np.ndarray  # (dU,) the global policy's action variance
+    prior_strength: float  # of the policy linearisation
+    dynamics: LinearDynamics
+    cost: QuadraticCost
+    sample_cost: np.ndarray  # (N,)
+    on_policy: bool  # whether this iteration sampled the global policy
+    prev: dict[str, Any] | None  # the last iteration's step-rule numbers (None: first)
+    step_mult: float
+    eta: float | np.ndarray
+    base_kl_step: float
+    step_rule: str  # "laplace" or "samples" (MDGPS's STEP_RULES)
+    step_bounds: tuple[float, float]
+    discount: float
+    per_step: bool
+
+
+@dataclass
+class CStepResult:
+    """The new controller and what the S-step, the step rule and the log need of it."""
+
+    controller: LinearGaussianPolicy
+    eta: float | np.ndarray
+    kl: float
+    step_mult: float
+    policy_lin: LinearGaussianPolicy
+    residual_var: np.ndarray  # (dU,) what the linearisation adds to the network's variance
+    prev: dict[str, Any]  # the next iteration's step-rule numbers
+    seconds: dict[str, float] = field(default_factory=dict)  # "linearisation", "c_step"
+
+
+def adjusted_step_mult(task: CStepTask, laplace: float) -> float:
+    """Classic step rule: compare the improvement the last C-step predicted with the one
+    measured, under the new dynamics (Laplace estimates, ``step_rule="laplace"``) or in
+    the sampled costs of the global policy (``"samples"``, once both iterations sampled
+    it; before that the Laplace measure stands in)."""
+    prev = task.prev
+    if prev is None:
+        return float(task.step_mult)
+    actual = prev["laplace"] - laplace
+    if task.step_rule == "samples" and prev.get("on_policy") and task.on_policy:
+        actual = prev["sample_cost"] - float(np.mean(task.sample_cost))
+    return next_step_mult(float(task.step_mult), predicted=prev["laplace"] - prev["predicted"],
+                          actual=actual, bounds=task.step_bounds)
+
+
+def c_step_task(env: gym.Env | None, task: CStepTask) -> CStepResult:
+    """Linearise the global policy around the samples, adapt the step size and run the
+    KL-constrained LQR update (``env`` is not used: the task carries everything)."""
+    t0 = time.perf_counter()
+    pol_lin = linearize_policy(task.X, task.policy_actions, task.action_var, task.prior_strength)
+    # What the linearisation adds to the network's own variance (the residual rule).
+    residual_var = np.mean(np.diagonal(pol_lin.cov, axis1=1, axis2=2), axis=0) - task.action_var
+    t1 = time.perf_counter()
+    # Laplace estimate of the global policy's cost under this iteration's model.
+    laplace = expected_cost(pol_lin, task.dynamics, task.cost)
+    step_mult = adjusted_step_mult(task, laplace)
+    ctrl, eta, kl = c_step(
+        task.dynamics,
+        task.cost,
+        pol_lin,
+        task.base_kl_step * step_mult,
+        task.eta,
+        discount=task.discount,
+        per_step=task.per_step,
+    )
+    # What the next step rule needs of this iteration's model: two numbers, so the saved
+    # training state does not carry the fitted dynamics and cost.
+    prev = {
+        "laplace": laplace,
+        "predicted": expected_cost(ctrl, task.dynamics, task.cost),
+        "sample_cost": float(np.mean(task.sample_cost)),
+        "on_policy": task.on_policy,
+    }
+    t2 = time.perf_counter()
+    return CStepResult(ctrl, eta, kl, step_mult, pol_lin, residual_var, prev,
+                       {"linearisation": t1 - t0, "c_step": t2 - t1})

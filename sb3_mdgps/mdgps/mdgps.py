@@ -9,6 +9,8 @@ the global policy to the new controllers by precision-weighted supervised learni
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import os
 import sys
@@ -24,21 +26,23 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import safe_mean
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 import sb3_mdgps.mdgps.local_ops as local_ops
-from sb3_mdgps.local import LinearGaussianPolicy, QuadraticCost
-from sb3_mdgps.mdgps.linearize import linearize_policy
+from sb3_mdgps.local import LinearGaussianPolicy
+from sb3_mdgps.mdgps.local_ops import NEW_MULT_BOUNDS, next_step_mult  # noqa: F401
 from sb3_mdgps.mdgps.noise import smoothed_noise
 from sb3_mdgps.mdgps.policies import MDGPSPolicy
-from sb3_mdgps.mdgps.protocol import (
-    ProtocolError,
-    check_cost_output,
-    check_env_protocol,
-    state_from_info,
+from sb3_mdgps.mdgps.protocol import ProtocolError, describe_env
+from sb3_mdgps.mdgps.sampling import (
+    SampleActors,
+    SampleTask,
+    SegmentRollout,
+    replay_steps,
+    sample_task,
 )
-from sb3_mdgps.mdgps.sampling import Actor, SegmentRollout, restore_end_state, run_segment
 from sb3_mdgps.mdgps.supervised import train_global_policy
+from sb3_mdgps.mdgps.workers import MDGPSVecEnv, run_tasks
 
 SelfMDGPS = TypeVar("SelfMDGPS", bound="MDGPS")
 Key = tuple[int, int]  # (condition, segment)
@@ -59,8 +63,6 @@ DEFAULT_DYNAMICS_REGULARIZATION = 0.1
 #: paper's floor of 0.1, six faces x one segment stall (global policy -0.1 m in 60 s after 6
 #: iterations); with the floor at 1 the same run rolls 5.9 m in 60 s on average.
 DEFAULT_MIN_STEP_MULT = 1.0
-#: Bounds of the per-iteration step-multiplier change (the reference's classic step rule).
-NEW_MULT_BOUNDS = (0.1, 5.0)
 #: Measures of the actual improvement the step rule can use (``MDGPS(step_rule=...)``).
 STEP_RULES = ("laplace", "samples")
 #: How the S-step sets the global policy's action variance (``MDGPS(policy_var_rule=...)``,
@@ -100,28 +102,19 @@ DEFAULT_DYNAMICS_PRIOR: dict[str, Any] = {
     "min_samples_per_cluster": 40,
     "max_samples": 20,
 }
+#: The parts of an iteration :attr:`MDGPS.last_timings` reports, in seconds: the wall time of
+#: each round in this process ("sampling", "fits", "c_steps", "s_step", and "policy_actions":
+#: the network at every sample, here), and the summed seconds the tasks of the parallel
+#: rounds spent in each phase ("task_" + cost expansion, prior, fit, linearisation, c_step),
+#: on whichever worker ran them.
+TIMING_KEYS = ("iteration", "sampling", "fits", "policy_actions", "c_steps", "s_step",
+               "task_cost", "task_prior", "task_fit", "task_linearisation", "task_c_step")
 
 
 def _geometric_mean(values: np.ndarray) -> float:
     """How η is logged: per-step multipliers span decades, so their arithmetic mean would
     be the largest one's."""
     return float(np.exp(np.mean(np.log(values))))
-
-
-def next_step_mult(
-    step_mult: float, predicted: float, actual: float, bounds: tuple[float, float]
-) -> float:
-    """Classic step rule: fit a quadratic to the improvement predicted by the local model and
-    the one measured, and move the step multiplier towards its optimum,
-    new = predicted / (2 max(1e-4, predicted - actual)), clipped to [0.1, 5] per iteration
-    and the result to ``bounds``.  Actual = predicted keeps growing the step; a worse cost
-    than before (actual < 0) shrinks it.  Where either improvement is not finite (the
-    fitted model's forward pass overflowed) nothing is measured and the step stays."""
-    if not (math.isfinite(predicted) and math.isfinite(actual)):
-        return float(step_mult)
-    new_mult = predicted / (2.0 * max(1e-4, predicted - actual))
-    new_mult = float(np.clip(new_mult, *NEW_MULT_BOUNDS))
-    return float(np.clip(step_mult * new_mult, *bounds))
 
 
 def _check_finite(name: str, value: Any, low: float, strict: bool = False) -> None:
@@ -150,8 +143,17 @@ class MDGPS(BaseAlgorithm):
     ``MDGPS(env)``, ``MDGPS("MlpPolicy", env)`` and keyword forms are all accepted; the
     environment must implement :mod:`sb3_mdgps.mdgps.protocol`.
 
+    An iteration's samples, dynamics fits and C-steps run on the envs of the VecEnv: one
+    after another in this process for a ``DummyVecEnv`` (a plain env), in parallel on the
+    worker processes of an :class:`~sb3_mdgps.mdgps.workers.MDGPSVecEnv` (``n_envs`` > 1
+    with an env id, or ``make_vec_env(env_id, n_envs=N, vec_env_cls=MDGPSVecEnv)``).  Seeds,
+    noise and network outputs are decided here, so the run is the same for every number of
+    workers (:mod:`sb3_mdgps.mdgps.workers`); a saved model may continue on another.
+
     :param policy: the global policy (``"MlpPolicy"``: 3 x 64 ReLU on the observation).
-    :param env: environment or its registered id.
+    :param env: environment, its registered id, or a ``DummyVecEnv`` / ``MDGPSVecEnv``.
+    :param n_envs: with an env id: this many worker processes (an ``MDGPSVecEnv``), one
+        env each; 1 samples in this process.
     :param n_iterations: iterations run by ``learn()`` without ``total_timesteps``.
     :param n_samples: samples per condition and iteration.
     :param segment_steps: T, steps per segment (paper: 50 of 0.1 s).
@@ -215,6 +217,7 @@ class MDGPS(BaseAlgorithm):
         self,
         policy: str | type[MDGPSPolicy] | GymEnv = "MlpPolicy",
         env: GymEnv | str | None = None,
+        n_envs: int = 1,
         n_iterations: int = 35,
         n_samples: int = 15,
         segment_steps: int = 50,
@@ -250,6 +253,7 @@ class MDGPS(BaseAlgorithm):
     ) -> None:
         if env is None and not _is_policy_spec(policy, self.policy_aliases):
             policy, env = "MlpPolicy", policy  # MDGPS(env): the policy defaults to MlpPolicy
+        env = _workers_env(env, n_envs)
         super().__init__(
             policy,
             env,
@@ -258,7 +262,7 @@ class MDGPS(BaseAlgorithm):
             tensorboard_log=tensorboard_log,
             verbose=verbose,
             device=device,
-            support_multi_env=False,
+            support_multi_env=True,
             seed=seed,
             supported_action_spaces=(gym.spaces.Box,),
         )
@@ -366,11 +370,9 @@ class MDGPS(BaseAlgorithm):
             return
         if self.env is None:
             raise ValueError("MDGPS needs an environment to set up its local controllers")
-        env = self._sampling_env()
-        _, info = env.reset(seed=self.seed, options={"condition": 0})
-        dX = len(state_from_info(info, type(env.unwrapped).__name__))
+        C, dX = self._describe_envs()
         dU = int(np.prod(self.action_space.shape))
-        C, L, T = env.unwrapped.n_conditions, self.n_segments, self.segment_steps
+        L, T = self.n_segments, self.segment_steps
         self._train_state = {
             "iteration": 0,
             "dX": dX,
@@ -391,21 +393,37 @@ class MDGPS(BaseAlgorithm):
             "rng": np.random.default_rng(self.seed),
         }
 
-    def _sampling_env(self) -> gym.Env:
-        """The single gymnasium env inside the VecEnv, protocol-checked."""
+    def _venv(self) -> VecEnv:
+        """The VecEnv the tasks run on: a ``DummyVecEnv`` (here) or an ``MDGPSVecEnv``."""
         venv = self.env
         if venv is None:
             raise ValueError("MDGPS has no environment: pass one or call set_env(env) first")
-        if not isinstance(venv, DummyVecEnv):
+        if not isinstance(venv, (DummyVecEnv, MDGPSVecEnv)):
             raise ProtocolError(
-                f"MDGPS samples conditions through the gymnasium env itself and needs a plain "
-                f"env or a DummyVecEnv of one env, got {type(venv).__name__}"
+                f"MDGPS samples conditions through the gymnasium envs themselves and needs a "
+                f"plain env, a DummyVecEnv or an MDGPSVecEnv (sb3_mdgps.mdgps.workers; "
+                f"MDGPS(env_id, n_envs=N) builds one), got {type(venv).__name__}"
             )
-        env = venv.envs[0]
-        check_env_protocol(env)
-        return env
+        return venv
+
+    def _run(self, fn: Any, payloads: list[Any], describe: Any) -> Any:
+        """``fn(env, payload)`` for each payload, on the VecEnv's envs, results in order."""
+        return run_tasks(self._venv(), fn, payloads, describe)
+
+    def _describe_envs(self) -> tuple[int, int]:
+        """(n_conditions, dX) of the envs, each protocol-checked and reset once (the first
+        with the model's seed); envs that disagree are refused."""
+        venv = self._venv()
+        seeds = [self.seed] + [None] * (venv.num_envs - 1)
+        found = list(self._run(describe_env, seeds, lambda j: f"checking env {j}"))
+        if len(set(found)) > 1:
+            raise ValueError(f"MDGPS's envs disagree on (n_conditions, state size): {found}")
+        return found[0]
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        """SB3's ``set_env``; the number of envs (workers) may differ from the model's."""
+        if isinstance(env, VecEnv):
+            self.n_envs = env.num_envs
         super().set_env(env, force_reset)
         if self._train_state is not None:
             self._check_conditions()
@@ -413,7 +431,7 @@ class MDGPS(BaseAlgorithm):
     def _check_conditions(self) -> None:
         """The env (given to ``set_env`` or ``load``) has the conditions the controllers
         were trained on."""
-        n = self._sampling_env().unwrapped.n_conditions
+        n = self._describe_envs()[0]
         if n != self._state["n_conditions"]:
             raise ValueError(
                 f"the new env has n_conditions={n}, the model was trained with "
@@ -503,7 +521,7 @@ class MDGPS(BaseAlgorithm):
             raise ValueError(
                 f"total_timesteps must be None or an int >= 1, got {total_timesteps!r}"
             )
-        self._sampling_env()
+        self._describe_envs()
         start_iter = self.iteration
         stop_iter = None
         if total_timesteps is None:
@@ -548,14 +566,16 @@ class MDGPS(BaseAlgorithm):
 
         return on_step
 
-    def _actor(self, c: int, seg: int, on_policy: bool, std: np.ndarray) -> Actor:
-        """The sampling policy: the global policy on the observation (on-policy) or the
-        local controller of (c, seg) on the full state, plus the given smoothed noise."""
+    def _actors(self, c: int, L: int, on_policy: bool, std: np.ndarray) -> SampleActors:
+        """The sampling policy: the global policy on the observation (on-policy; a CPU copy
+        where the model is elsewhere, so the samples are the same on every worker) or the
+        local controllers of condition c on the full state, plus the given smoothed noise."""
         if on_policy:
             policy = self.policy
-            return lambda t, x, o, eps: policy.mean_actions_numpy(o[None])[0] + std * eps
-        ctrl = self._state["controllers"][c][seg]
-        return lambda t, x, o, eps: ctrl.act(t, x, noise=eps)
+            if policy.device.type != "cpu":
+                policy = copy.deepcopy(policy).to("cpu")
+            return SampleActors(policy=policy, std=std)
+        return SampleActors(controllers=self._state["controllers"][c][:L])
 
     def _fit_actions(self, actions: np.ndarray) -> np.ndarray:
         """Actions as the linearisation and the S-step fit them: clipped to the action space
@@ -572,8 +592,12 @@ class MDGPS(BaseAlgorithm):
         return actions
 
     def _collect(self, callback: BaseCallback) -> list[list[list[SegmentRollout]]] | None:
-        """Samples [condition][segment][sample] of this iteration, None if stopped."""
-        state, env = self._state, self._sampling_env()
+        """Samples [condition][segment][sample] of this iteration, None if stopped.
+
+        Every sample's seed and noise are drawn first, in the serial order; the samples run
+        on the envs (workers) and SB3's step callbacks are called here, sample by sample in
+        that order, as they come back."""
+        state = self._state
         k = state["iteration"]
         rng: np.random.Generator = state["rng"]
         C, N, T, dU = state["n_conditions"], self.n_samples, self.segment_steps, state["dU"]
@@ -582,28 +606,28 @@ class MDGPS(BaseAlgorithm):
         on_policy = self.uses_global_policy(k)
         std = np.sqrt(self.policy.action_var.cpu().numpy().astype(np.float64))
         hook = self._make_step_hook(callback)
-        out: list[list[list[SegmentRollout]]] = [[[] for _ in range(L)] for _ in range(C)]
+        tasks: list[SampleTask] = []
         for c in range(C):
+            actors = self._actors(c, L, on_policy, std)
             for _ in range(N):
                 seed = int(rng.integers(2**31 - 1))
                 noise = smoothed_noise(rng, (L, T, dU), self.noise_smoothing)
-                obs, info = env.reset(seed=seed, options={"condition": c})
-                t0 = time.time_ns()
+                tasks.append(SampleTask(c, seed, noise, actors, bounds))
+        out: list[list[list[SegmentRollout]]] = [[[] for _ in range(L)] for _ in range(C)]
+        results = self._run(
+            sample_task, tasks, lambda j: f"sampling condition {j // N}, sample {j % N}"
+        )
+        try:
+            for task, res in zip(tasks, results, strict=True):
                 total_reward = 0.0
-                for seg in range(L):
-                    if seg > 0:
-                        obs, info = restore_end_state(env, out[c][seg - 1][-1].X[-1])
-                    actor = self._actor(c, seg, on_policy, std)
-                    roll = run_segment(
-                        env, obs, info, actor, noise[seg], bounds, hook, done_at_end=seg == L - 1
-                    )
-                    if roll is None:
+                for seg, roll in enumerate(res.segments):
+                    if not replay_steps(roll, seg == L - 1, hook):
                         return None
-                    out[c][seg].append(roll)
+                    out[task.condition][seg].append(roll)
                     total_reward += float(roll.rewards.sum())
-                self.ep_info_buffer.extend(
-                    [{"r": total_reward, "l": L * T, "t": (time.time_ns() - t0) / 1e9}]
-                )
+                self.ep_info_buffer.extend([{"r": total_reward, "l": L * T, "t": res.seconds}])
+        finally:
+            results.close()  # stopped early: the tasks in flight finish, their results dropped
         return out
 
     def _iterate(self, callback: BaseCallback) -> bool:
@@ -614,7 +638,10 @@ class MDGPS(BaseAlgorithm):
         # a stop inside the sampling goes back to here: the model is then the one at this
         # boundary exactly, and continues (from a checkpoint too) as an uninterrupted run
         start = (self.num_timesteps, state["rng"].bit_generator.state, list(self.ep_info_buffer))
+        self.last_timings = dict.fromkeys(TIMING_KEYS, 0.0)
+        t0 = time.perf_counter()
         samples = self._collect(callback)
+        self.last_timings["sampling"] = time.perf_counter() - t0
         if samples is None:
             self.num_timesteps, state["rng"].bit_generator.state = start[0], start[1]
             self.ep_info_buffer.clear()
@@ -627,6 +654,7 @@ class MDGPS(BaseAlgorithm):
             self._s_step(data, state["controllers"])
         stats = self._c_steps(data)
         loss = self._s_step(data, state["controllers"])
+        self.last_timings["iteration"] = time.perf_counter() - t0
         state["iteration"] = k + 1
         self._n_updates = state["iteration"]
         self._record_iteration(k, data, stats, loss)
@@ -634,84 +662,104 @@ class MDGPS(BaseAlgorithm):
 
     def _fit_models(self, samples: list[list[list[SegmentRollout]]]) -> dict[Key, dict[str, Any]]:
         """Stack each condition-segment's samples, expand the cost to second order (averaged
-        over samples) and fit the dynamics under its GMM prior."""
+        over samples) and fit the dynamics under its GMM prior (one task each)."""
+        t0 = time.perf_counter()
         state = self._state
-        raw = self._sampling_env().unwrapped
-        name = type(raw).__name__
-        T, dX, dU = self.segment_steps, state["dX"], state["dU"]
+        keys: list[Key] = []
+        tasks: list[local_ops.FitTask] = []
         data: dict[Key, dict[str, Any]] = {}
         for c, per_segment in enumerate(samples):
             for seg, rolls in enumerate(per_segment):
                 X = np.stack([r.X for r in rolls])  # (N, T+1, dX)
                 U = np.stack([r.U for r in rolls])  # (N, T, dU)
-                derivs = [
-                    check_cost_output(raw.cost(x[:T], u), T, dX, dU, name)
-                    for x, u in zip(X, U, strict=True)
-                ]
-                stacked = [np.stack([d[j] for d in derivs]) for j in range(6)]
-                prior = state["dynamics_priors"][c][seg]
+                keys.append((c, seg))
+                tasks.append(local_ops.FitTask(X, U, state["dynamics_priors"][c][seg],
+                                               self.dynamics_regularization))
                 data[c, seg] = {
                     "X": X,
                     "U": U,
                     "O": np.stack([r.O for r in rolls]),  # (N, T, *obs_shape)
-                    "cost": QuadraticCost.from_derivatives(X[:, :T], U, *stacked),
-                    "dynamics": local_ops.fit_dynamics_with_prior(
-                        X, U, prior, self.dynamics_regularization
-                    ),
-                    "sample_cost": stacked[0].sum(axis=1),  # (N,)
                     "on_policy": self.uses_global_policy(state["iteration"]),
                     "distance": [r.last_info.get("distance") for r in rolls],
                 }
+        results = list(self._run(local_ops.fit_task, tasks,
+                                 lambda j: f"fitting condition {keys[j][0]}, segment {keys[j][1]}"))
+        for (c, seg), res in zip(keys, results, strict=True):
+            state["dynamics_priors"][c][seg] = res.prior
+            data[c, seg].update(cost=res.cost, dynamics=res.dynamics, sample_cost=res.sample_cost)
+            self._add_task_seconds(res.seconds)
+        self._add_seconds("fits", t0)
         return data
+
+    def _add_seconds(self, key: str, since: float) -> None:
+        timings = getattr(self, "last_timings", None)
+        if timings is not None:
+            timings[key] += time.perf_counter() - since
+
+    def _add_task_seconds(self, seconds: dict[str, float]) -> None:
+        timings = getattr(self, "last_timings", None)
+        if timings is not None:
+            for phase, value in seconds.items():
+                timings[f"task_{phase}"] += value
 
     def _c_steps(self, data: dict[Key, dict[str, Any]]) -> dict[str, float]:
         """Linearise the global policy, adapt the step size and run the KL-constrained LQR
-        update of every trained condition-segment (Algorithm 2, lines 12-14)."""
+        update of every trained condition-segment (Algorithm 2, lines 12-14).  The network's
+        actions at the samples are computed here; the rest is one task per
+        condition-segment."""
+        t0 = time.perf_counter()
         state = self._state
         T, dU = self.segment_steps, state["dU"]
         var = self.policy.action_var.cpu().numpy().astype(np.float64)
-        stats: dict[str, float] = {}
-        for (c, seg), d in data.items():
+        keys = sorted(data)
+        tasks: list[local_ops.CStepTask] = []
+        for c, seg in keys:
+            d = data[c, seg]
             N = len(d["X"])
             pol_u = self._fit_actions(
                 self.policy.mean_actions_numpy(d["O"].reshape(N * T, *d["O"].shape[2:]))
-            )
-            pol_lin = linearize_policy(
-                d["X"][:, :T], pol_u.reshape(N, T, dU), var, self.policy_prior_strength
-            )
-            d["policy_actions"], d["policy_lin"] = pol_u.reshape(N, T, dU), pol_lin
-            # What the linearisation adds to the network's own variance (the residual rule).
-            d["residual_var"] = np.mean(np.diagonal(pol_lin.cov, axis1=1, axis2=2), axis=0) - var
-            # Laplace estimate of the global policy's cost under this iteration's model.
-            laplace = local_ops.expected_cost(pol_lin, d["dynamics"], d["cost"])
-            prev = state["prev"][c][seg]
-            if prev is not None:
-                self._adjust_step(c, seg, prev, laplace, d)
-            ctrl, eta, kl = local_ops.c_step(
-                d["dynamics"],
-                d["cost"],
-                pol_lin,
-                self.base_kl_step * state["step_mult"][c, seg],
-                state["eta"][c, seg],
+            ).reshape(N, T, dU)
+            d["policy_actions"] = pol_u
+            tasks.append(local_ops.CStepTask(
+                X=d["X"][:, :T],
+                policy_actions=pol_u,
+                action_var=var,
+                prior_strength=self.policy_prior_strength,
+                dynamics=d["dynamics"],
+                cost=d["cost"],
+                sample_cost=d["sample_cost"],
+                on_policy=d["on_policy"],
+                prev=state["prev"][c][seg],
+                step_mult=float(state["step_mult"][c, seg]),
+                eta=state["eta"][c, seg],
+                base_kl_step=self.base_kl_step,
+                step_rule=self.step_rule,
+                step_bounds=(self.min_step_mult, self.max_step_mult),
                 discount=self.lqr_discount,
                 per_step=self.kl_constraint == "per_step",
-            )
-            state["eta"][c, seg] = eta
-            state["controllers"][c][seg] = ctrl
-            # What the next step rule needs of this iteration's model: two numbers, so the
-            # saved training state does not carry the fitted dynamics and cost.
-            state["prev"][c][seg] = {
-                "laplace": laplace,
-                "predicted": local_ops.expected_cost(ctrl, d["dynamics"], d["cost"]),
-                "sample_cost": float(np.mean(d["sample_cost"])),
-                "on_policy": d["on_policy"],
-            }
+            ))
+        self._add_seconds("policy_actions", t0)
+        t1 = time.perf_counter()
+        results = list(self._run(
+            local_ops.c_step_task, tasks,
+            lambda j: f"the C-step of condition {keys[j][0]}, segment {keys[j][1]}"
+        ))
+        stats: dict[str, float] = {}
+        for (c, seg), res in zip(keys, results, strict=True):
+            d = data[c, seg]
+            d["policy_lin"], d["residual_var"] = res.policy_lin, res.residual_var
+            state["step_mult"][c, seg] = res.step_mult
+            state["eta"][c, seg] = res.eta
+            state["controllers"][c][seg] = res.controller
+            state["prev"][c][seg] = res.prev
+            self._add_task_seconds(res.seconds)
             tag = f"c{c}_s{seg}"
-            stats[f"train/kl_{tag}"] = kl
-            stats[f"train/eta_{tag}"] = _geometric_mean(eta)
-            stats[f"train/step_mult_{tag}"] = float(state["step_mult"][c, seg])
-            stats[f"train/laplace_cost_{tag}"] = laplace
-            stats[f"train/predicted_cost_{tag}"] = state["prev"][c][seg]["predicted"]
+            stats[f"train/kl_{tag}"] = res.kl
+            stats[f"train/eta_{tag}"] = _geometric_mean(res.eta)
+            stats[f"train/step_mult_{tag}"] = float(res.step_mult)
+            stats[f"train/laplace_cost_{tag}"] = res.prev["laplace"]
+            stats[f"train/predicted_cost_{tag}"] = res.prev["predicted"]
+        self._add_seconds("c_steps", t1)
         return stats
 
     def _record_iteration(
@@ -742,30 +790,13 @@ class MDGPS(BaseAlgorithm):
         self.logger.record("train/sampled_global_policy", int(self.uses_global_policy(k)))
         self.logger.record("train/active_segments", L)
 
-    def _adjust_step(
-        self, c: int, seg: int, prev: dict[str, Any], cur_laplace: float, cur: dict[str, Any]
-    ) -> None:
-        """Classic step rule: compare the improvement the last C-step predicted with the one
-        measured, under the new dynamics (Laplace estimates, ``step_rule="laplace"``) or in
-        the sampled costs of the global policy (``"samples"``, once both iterations sampled
-        it; before that the Laplace measure stands in)."""
-        state = self._state
-        actual = prev["laplace"] - cur_laplace
-        if self.step_rule == "samples" and prev.get("on_policy") and cur["on_policy"]:
-            actual = prev["sample_cost"] - float(np.mean(cur["sample_cost"]))
-        state["step_mult"][c, seg] = next_step_mult(
-            float(state["step_mult"][c, seg]),
-            predicted=prev["laplace"] - prev["predicted"],
-            actual=actual,
-            bounds=(self.min_step_mult, self.max_step_mult),
-        )
-
     def _s_step(
         self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
     ) -> float:
         """Fit the global policy to the controllers' mean actions at all samples' states (or,
         under ``s_step_target="policy_step"`` and once a C-step has run, to the network's own
         actions plus the controllers' change from the linearised policy)."""
+        t0 = time.perf_counter()
         T = self.segment_steps
         obs, mu, prec = [], [], []
         for (c, seg), d in sorted(data.items()):
@@ -787,7 +818,7 @@ class MDGPS(BaseAlgorithm):
         residual = None
         if self.policy_var_rule == "residual" and all("residual_var" in d for d in data.values()):
             residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
-        return train_global_policy(
+        loss = train_global_policy(
             self.policy,
             obs_a,
             mu_a,
@@ -800,3 +831,25 @@ class MDGPS(BaseAlgorithm):
             min_var=self.min_policy_var,
             lr_decay=self.policy_lr_decay,
         )
+        self._add_seconds("s_step", t0)
+        return loss
+
+
+def _workers_env(env: Any, n_envs: int) -> Any:
+    """``env`` as MDGPS's constructor hands it to SB3: with ``n_envs`` > 1, an env id becomes
+    an :class:`MDGPSVecEnv` of that many workers."""
+    if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        raise ValueError(f"n_envs must be an int >= 1, got {n_envs!r}")
+    if n_envs == 1:
+        return env
+    if isinstance(env, VecEnv):
+        if env.num_envs != n_envs:
+            raise ValueError(f"n_envs={n_envs} but the VecEnv given has {env.num_envs} envs")
+        return env
+    if not isinstance(env, str):
+        raise ValueError(
+            "n_envs > 1 needs the env's id (each worker makes its own), or pass "
+            "make_vec_env(env_id, n_envs=N, vec_env_cls=MDGPSVecEnv) as env; got "
+            f"{type(env).__name__}"
+        )
+    return MDGPSVecEnv([functools.partial(gym.make, env) for _ in range(int(n_envs))])

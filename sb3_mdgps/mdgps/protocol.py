@@ -102,3 +102,11 @@ def check_cost_output(out: Any, T: int, dX: int, dU: int, env_name: str) -> Cost
         if not np.all(np.isfinite(a)):
             raise ProtocolError(f"{env_name}.cost returned non-finite values in {name}")
     return arrays  # type: ignore[return-value]
+
+
+def describe_env(env: gym.Env, seed: int | None) -> tuple[int, int]:
+    """(n_conditions, size of the full state) of a protocol-checked env, reset once to
+    condition 0 with ``seed`` (a task MDGPS runs on each of its envs)."""
+    raw = check_env_protocol(env)
+    _, info = env.reset(seed=seed, options={"condition": 0})
+    return int(raw.n_conditions), len(state_from_info(info, type(raw).__name__))

@@ -4,10 +4,16 @@ One sample from condition i runs the active segments l = 0 .. L'-1 back to back:
 starts from the exact end state of segment l-1 of the same sample, restored through the
 environment's snapshot (so every segment is a fresh episode of the environment that begins
 where the previous one ended).
+
+A sample is one :class:`SampleTask`: its seed, noise and actors are decided by the main
+process, so :func:`sample_task` returns the same rollouts on any env instance or worker
+(:mod:`sb3_mdgps.mdgps.workers`); SB3's step callbacks are then called in the main process
+from the recorded steps (:func:`replay_steps`), in the order of a serial run.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,6 +42,8 @@ class SegmentRollout:
     rewards: np.ndarray  # (T,) environment rewards
     last_obs: np.ndarray = field(repr=False)
     last_info: dict[str, Any] = field(repr=False)
+    infos: list[dict[str, Any]] = field(default_factory=list, repr=False)  # (T,) step infos
+    truncated: np.ndarray = field(default_factory=lambda: np.zeros(0, bool), repr=False)
 
 
 def run_segment(
@@ -45,10 +53,11 @@ def run_segment(
     actor: Actor,
     noise: np.ndarray,
     action_bounds: tuple[np.ndarray, np.ndarray] | None,
-    on_step: StepHook,
+    on_step: StepHook | None,
     done_at_end: bool,
 ) -> SegmentRollout | None:
-    """Run ``len(noise)`` steps from ``(obs, info)``; return None if ``on_step`` asked to stop.
+    """Run ``len(noise)`` steps from ``(obs, info)``; return None if ``on_step`` asked to stop
+    (None: no hook; :func:`replay_steps` calls it later from the rollout).
 
     :param noise: (T, dU) exploration noise, already smoothed in time.
     :param action_bounds: (low, high) to clip actions to, recorded clipped (what the
@@ -64,6 +73,8 @@ def run_segment(
     U = np.empty((T, noise.shape[1]))
     O = np.empty((T, *np.shape(obs)), dtype=np.asarray(obs).dtype)
     rewards = np.empty(T)
+    infos: list[dict[str, Any]] = []
+    truncs = np.zeros(T, dtype=bool)
     for t in range(T):
         u = np.asarray(actor(t, X[t], obs, noise[t]), dtype=np.float64)
         if action_bounds is not None:
@@ -81,19 +92,44 @@ def run_segment(
         if applied is not None:  # the env moved the action (protocol.py): record what it ran
             U[t] = applied
         rewards[t] = reward
-        done = done_at_end and t == T - 1
-        hook_locals = {
-            "obs": O[t],
-            "new_obs": obs,
-            "actions": U[t : t + 1],
-            "rewards": np.array([reward]),
-            "dones": np.array([done]),
-            "infos": [info],
-            "truncated": truncated,
-        }
-        if not on_step(hook_locals):
+        infos.append(info)
+        truncs[t] = truncated
+        if on_step is not None and not on_step(
+            _hook_locals(O[t], obs, U[t : t + 1], reward, done_at_end and t == T - 1, info,
+                         truncated)
+        ):
             return None
-    return SegmentRollout(X, U, O, rewards, obs, info)
+    return SegmentRollout(X, U, O, rewards, obs, info, infos, truncs)
+
+
+def _hook_locals(
+    obs: np.ndarray, new_obs: np.ndarray, action: np.ndarray, reward: float, done: bool,
+    info: dict[str, Any], truncated: bool,
+) -> dict[str, Any]:
+    """What SB3's step callbacks see of one step (``callback.locals``)."""
+    return {
+        "obs": obs,
+        "new_obs": new_obs,
+        "actions": action,
+        "rewards": np.array([reward]),
+        "dones": np.array([done]),
+        "infos": [info],
+        "truncated": truncated,
+    }
+
+
+def replay_steps(roll: SegmentRollout, done_at_end: bool, on_step: StepHook) -> bool:
+    """Call ``on_step`` for each step of a finished rollout, with the locals
+    :func:`run_segment` gives it live; False as soon as it asks to stop."""
+    T = len(roll.U)
+    for t in range(T):
+        new_obs = roll.O[t + 1] if t + 1 < T else roll.last_obs
+        if not on_step(
+            _hook_locals(roll.O[t], new_obs, roll.U[t : t + 1], float(roll.rewards[t]),
+                         done_at_end and t == T - 1, roll.infos[t], bool(roll.truncated[t]))
+        ):
+            return False
+    return True
 
 
 def restore_end_state(env: gym.Env, x_end: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
@@ -114,3 +150,56 @@ def restore_end_state(env: gym.Env, x_end: np.ndarray) -> tuple[np.ndarray, dict
             f"(max difference {err:.3g}); the protocol needs a bit-for-bit restore"
         )
     return obs, info
+
+
+@dataclass
+class SampleActors:
+    """What a sample acts with: the global policy on the observation plus ``std`` times
+    the noise (on-policy), or each segment's local controller on the full state."""
+
+    policy: Any = None  # MDGPSPolicy (on-policy), on the CPU
+    std: np.ndarray | None = None  # (dU,) the global policy's action standard deviation
+    controllers: list[Any] | None = None  # LinearGaussianPolicy per active segment
+
+    def actor(self, seg: int) -> Actor:
+        if self.controllers is None:
+            policy, std = self.policy, self.std
+            return lambda t, x, o, eps: policy.mean_actions_numpy(o[None])[0] + std * eps
+        ctrl = self.controllers[seg]
+        return lambda t, x, o, eps: ctrl.act(t, x, noise=eps)
+
+
+@dataclass
+class SampleTask:
+    """One sample of Algorithm 2 (lines 4-10): reset to ``condition`` with ``seed``, then
+    run ``len(noise)`` segments back to back, segment l with ``noise[l]`` (T, dU)."""
+
+    condition: int
+    seed: int
+    noise: np.ndarray  # (L, T, dU) smoothed exploration noise
+    actors: SampleActors
+    action_bounds: tuple[np.ndarray, np.ndarray] | None
+
+
+@dataclass
+class SampleResult:
+    """The segments of one sample and the seconds they took (from after the reset)."""
+
+    segments: list[SegmentRollout]
+    seconds: float
+
+
+def sample_task(env: gym.Env, task: SampleTask) -> SampleResult:
+    """Run one :class:`SampleTask` on ``env``."""
+    obs, info = env.reset(seed=task.seed, options={"condition": task.condition})
+    t0 = time.perf_counter()
+    L = len(task.noise)
+    segments: list[SegmentRollout] = []
+    for seg in range(L):
+        if seg > 0:
+            obs, info = restore_end_state(env, segments[-1].X[-1])
+        roll = run_segment(env, obs, info, task.actors.actor(seg), task.noise[seg],
+                           task.action_bounds, None, done_at_end=seg == L - 1)
+        assert roll is not None  # no hook, so no stop
+        segments.append(roll)
+    return SampleResult(segments, time.perf_counter() - t0)

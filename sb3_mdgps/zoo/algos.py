@@ -15,10 +15,12 @@ from functools import lru_cache
 from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
 
 #: Constructor arguments the runner sets itself; a config must not set them.
 RUNNER_ARGS = frozenset(
-    {"policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
+    {"policy", "env", "n_envs", "tensorboard_log", "verbose", "seed", "device",
+     "_init_setup_model"}
 )
 
 
@@ -116,6 +118,9 @@ class AlgoInfo:
     :param normalize: whether ``VecNormalize`` may wrap its env (MDGPS samples through the
         gymnasium env itself and reads the full state from ``info``, so it may not).
     :param replay_buffer: whether checkpoints include the replay buffer (off-policy).
+    :param worker_vec_env: the VecEnv of ``n_envs > 1`` (and of ``--vec-env subproc``) when
+        the algorithm needs its own (MDGPS: :class:`~sb3_mdgps.mdgps.workers.MDGPSVecEnv`,
+        whose workers also run its samples, fits and C-steps); None: ``--vec-env`` decides.
     :param checks: the runner's checks of hyperparameters the algorithm does not check
         itself (MDGPS checks all of its own).
     """
@@ -124,6 +129,7 @@ class AlgoInfo:
     multi_env: bool = True
     normalize: bool = True
     replay_buffer: bool = False
+    worker_vec_env: type[VecEnv] | None = None
     checks: Mapping[str, Check] = field(default_factory=dict)
 
     @property
@@ -139,9 +145,10 @@ def algorithms() -> dict[str, AlgoInfo]:
     from stable_baselines3 import PPO, SAC
 
     from sb3_mdgps.mdgps import MDGPS
+    from sb3_mdgps.mdgps.workers import MDGPSVecEnv
 
     return {
-        "mdgps": AlgoInfo(MDGPS, multi_env=False, normalize=False),
+        "mdgps": AlgoInfo(MDGPS, normalize=False, worker_vec_env=MDGPSVecEnv),
         "ppo": AlgoInfo(PPO, checks=PPO_CHECKS),
         "sac": AlgoInfo(SAC, replay_buffer=True, checks=SAC_CHECKS),
     }

@@ -93,14 +93,20 @@ def make_vec_env(
     """The run's ``n_envs`` training envs (``VecNormalize`` on top when configured, with the
     statistics of ``normalize_stats`` when resuming).
 
-    MDGPS needs a ``DummyVecEnv`` (it samples through the gymnasium env itself).
+    An algorithm with its own worker VecEnv (:attr:`~sb3_mdgps.zoo.algos.AlgoInfo.
+    worker_vec_env`; MDGPS) gets it for ``n_envs > 1`` or ``vec_env="subproc"``: one worker
+    process per env, and with one env a ``DummyVecEnv`` (all in this process).
     """
     if vec_env not in VEC_ENVS:
         raise ValueError(f"unknown vec_env {vec_env!r}; valid: {', '.join(VEC_ENVS)}")
     if vec_env != "dummy" and not config.info.multi_env:
         raise ValueError(f"{config.algo} needs vec_env 'dummy', got {vec_env!r}")
     factories = [_env_factory(config, i, seed) for i in range(config.n_envs)]
-    venv = VEC_ENVS[vec_env](factories)
+    cls = VEC_ENVS[vec_env]
+    workers = config.info.worker_vec_env
+    if workers is not None and (config.n_envs > 1 or vec_env == "subproc"):
+        cls = workers
+    venv = cls(factories)
     if seed is not None:
         venv.seed(seed)
     if config.normalize is not None:

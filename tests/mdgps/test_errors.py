@@ -70,10 +70,10 @@ def test_termination_inside_a_segment() -> None:
         model.learn()
 
 
-def test_more_than_one_env_is_refused() -> None:
-    venv = DummyVecEnv([PointMassEnv, PointMassEnv])
-    with pytest.raises(ValueError, match="does not support multiple envs"):
-        MDGPS(venv, **FAST)
+def test_a_dummy_vec_env_of_two_envs_runs_as_one() -> None:
+    one = MDGPS(PointMassEnv(), **FAST).learn(total_timesteps=1)
+    two = MDGPS(DummyVecEnv([PointMassEnv, PointMassEnv]), **FAST).learn(total_timesteps=1)
+    np.testing.assert_array_equal(one.controllers[3][1].k, two.controllers[3][1].k)
 
 
 @pytest.mark.parametrize(

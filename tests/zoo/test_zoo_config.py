@@ -102,7 +102,6 @@ def test_linear_schedule():
         ("ppo", {"n_timesteps": 1.5}, "n_timesteps must be an integer >= 1, got 1.5"),
         ("ppo", {"policy": "BigPolicy"}, "unknown policy 'BigPolicy'"),
         ("ppo", {"n_envs": 0}, "n_envs must be an integer >= 1"),
-        ("mdgps", {"n_envs": 2}, "mdgps trains on one env, got n_envs=2"),
         ("mdgps", {"normalize": True}, "normalize is not supported by mdgps"),
         ("ppo", {"normalize": "dict(norm_obz=True)"}, r"unknown normalize options \['norm_obz'\]"),
         ("ppo", {"learning_rate": "fast"}, "learning_rate must be a number or 'lin_<number>'"),
