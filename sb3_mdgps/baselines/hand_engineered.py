@@ -15,8 +15,8 @@ agent's commands (7.5-40 rad, rest lengths 0.59-0.88 m) the face's cable tips SU
 flat ground (from every ring face at 40 rad, not at 35 rad) but not up the 0.1 rad slope.  So
 the gait commands in NTRT's whole motor range (``command_range="motor"``, 0-45 rad): the
 face's cable to 45 rad, every other cable relaxed to NTRT's 0 rad (0.95 m), which climbs the
-slope too (benchmarks/results/hand_engineered_tuning.md).  The timing was tuned in the simulator (see
-:data:`DEFAULT_TIMING`).
+slope too (benchmarks/results/hand_engineered_tuning.md).  The timing was tuned in the
+simulator (see :data:`DEFAULT_TIMING`).
 """
 
 from __future__ import annotations
