@@ -121,6 +121,7 @@ class FitResult:
     prior: Any
     sample_cost: np.ndarray  # (N,) each sample's total cost
     seconds: dict[str, float] = field(default_factory=dict)  # by phase ("cost", "prior", "fit")
+    cpu_s: float = 0.0  # CPU seconds of the task in the process that ran it
 
 
 def fit_task(env: gym.Env, task: FitTask) -> FitResult:
@@ -130,7 +131,7 @@ def fit_task(env: gym.Env, task: FitTask) -> FitResult:
     name = type(raw).__name__
     X, U = task.X, task.U
     T, dX, dU = U.shape[1], X.shape[2], U.shape[2]
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     derivs = [check_cost_output(raw.cost(x[:T], u), T, dX, dU, name)
               for x, u in zip(X, U, strict=True)]
     stacked = [np.stack([d[j] for d in derivs]) for j in range(6)]
@@ -145,7 +146,8 @@ def fit_task(env: gym.Env, task: FitTask) -> FitResult:
     )
     t3 = time.perf_counter()
     return FitResult(cost, dynamics, task.prior, stacked[0].sum(axis=1),
-                     {"cost": t1 - t0, "prior": t2 - t1, "fit": t3 - t2})
+                     {"cost": t1 - t0, "prior": t2 - t1, "fit": t3 - t2},
+                     time.process_time() - cpu0)
 
 
 @dataclass
@@ -184,6 +186,7 @@ class CStepResult:
     residual_var: np.ndarray  # (dU,) what the linearisation adds to the network's variance
     prev: dict[str, Any]  # the next iteration's step-rule numbers
     seconds: dict[str, float] = field(default_factory=dict)  # "linearisation", "c_step"
+    cpu_s: float = 0.0  # CPU seconds of the task in the process that ran it
 
 
 def adjusted_step_mult(task: CStepTask, laplace: float) -> float:
@@ -204,7 +207,7 @@ def adjusted_step_mult(task: CStepTask, laplace: float) -> float:
 def c_step_task(env: gym.Env | None, task: CStepTask) -> CStepResult:
     """Linearise the global policy around the samples, adapt the step size and run the
     KL-constrained LQR update (``env`` is not used: the task carries everything)."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     pol_lin = linearize_policy(task.X, task.policy_actions, task.action_var, task.prior_strength)
     # What the linearisation adds to the network's own variance (the residual rule).
     residual_var = np.mean(np.diagonal(pol_lin.cov, axis1=1, axis2=2), axis=0) - task.action_var
@@ -231,4 +234,5 @@ def c_step_task(env: gym.Env | None, task: CStepTask) -> CStepResult:
     }
     t2 = time.perf_counter()
     return CStepResult(ctrl, eta, kl, step_mult, pol_lin, residual_var, prev,
-                       {"linearisation": t1 - t0, "c_step": t2 - t1})
+                       {"linearisation": t1 - t0, "c_step": t2 - t1},
+                       time.process_time() - cpu0)

@@ -106,9 +106,13 @@ DEFAULT_DYNAMICS_PRIOR: dict[str, Any] = {
 #: each round in this process ("sampling", "fits", "c_steps", "s_step", and "policy_actions":
 #: the network at every sample, here), and the summed seconds the tasks of the parallel
 #: rounds spent in each phase ("task_" + cost expansion, prior, fit, linearisation, c_step),
-#: on whichever worker ran them.
+#: on whichever worker ran them, and the CPU seconds of this process ("cpu_main").  Each
+#: task's CPU seconds, round by round, are in :attr:`MDGPS.last_task_cpu`.
 TIMING_KEYS = ("iteration", "sampling", "fits", "policy_actions", "c_steps", "s_step",
-               "task_cost", "task_prior", "task_fit", "task_linearisation", "task_c_step")
+               "task_cost", "task_prior", "task_fit", "task_linearisation", "task_c_step",
+               "cpu_main")
+#: The rounds of tasks of an iteration (:attr:`MDGPS.last_task_cpu`).
+TASK_ROUNDS = ("sampling", "fits", "c_steps")
 
 
 def _geometric_mean(values: np.ndarray) -> float:
@@ -566,15 +570,23 @@ class MDGPS(BaseAlgorithm):
 
         return on_step
 
+    def _acting_copy(self) -> MDGPSPolicy:
+        """The global policy as the samplers get it: a CPU copy without its optimiser (the
+        workers only act with it, and each sample's task carries it)."""
+        optimizer = self.policy.optimizer
+        try:
+            del self.policy.optimizer
+            policy = copy.deepcopy(self.policy).to("cpu")
+        finally:
+            self.policy.optimizer = optimizer
+        return policy
+
     def _actors(self, c: int, L: int, on_policy: bool, std: np.ndarray) -> SampleActors:
-        """The sampling policy: the global policy on the observation (on-policy; a CPU copy
-        where the model is elsewhere, so the samples are the same on every worker) or the
-        local controllers of condition c on the full state, plus the given smoothed noise."""
+        """The sampling policy: the global policy on the observation (on-policy; a CPU
+        copy, so the samples are the same on every worker) or the local controllers of
+        condition c on the full state, plus the given smoothed noise."""
         if on_policy:
-            policy = self.policy
-            if policy.device.type != "cpu":
-                policy = copy.deepcopy(policy).to("cpu")
-            return SampleActors(policy=policy, std=std)
+            return SampleActors(policy=self._acting_copy(), std=std)
         return SampleActors(controllers=self._state["controllers"][c][:L])
 
     def _fit_actions(self, actions: np.ndarray) -> np.ndarray:
@@ -626,6 +638,7 @@ class MDGPS(BaseAlgorithm):
                     out[task.condition][seg].append(roll)
                     total_reward += float(roll.rewards.sum())
                 self.ep_info_buffer.extend([{"r": total_reward, "l": L * T, "t": res.seconds}])
+                self._add_task_cpu("sampling", res.cpu_s)
         finally:
             results.close()  # stopped early: the tasks in flight finish, their results dropped
         return out
@@ -639,7 +652,8 @@ class MDGPS(BaseAlgorithm):
         # boundary exactly, and continues (from a checkpoint too) as an uninterrupted run
         start = (self.num_timesteps, state["rng"].bit_generator.state, list(self.ep_info_buffer))
         self.last_timings = dict.fromkeys(TIMING_KEYS, 0.0)
-        t0 = time.perf_counter()
+        self.last_task_cpu: dict[str, list[float]] = {r: [] for r in TASK_ROUNDS}
+        t0, cpu0 = time.perf_counter(), time.process_time()
         samples = self._collect(callback)
         self.last_timings["sampling"] = time.perf_counter() - t0
         if samples is None:
@@ -655,6 +669,7 @@ class MDGPS(BaseAlgorithm):
         stats = self._c_steps(data)
         loss = self._s_step(data, state["controllers"])
         self.last_timings["iteration"] = time.perf_counter() - t0
+        self.last_timings["cpu_main"] = time.process_time() - cpu0
         state["iteration"] = k + 1
         self._n_updates = state["iteration"]
         self._record_iteration(k, data, stats, loss)
@@ -688,6 +703,7 @@ class MDGPS(BaseAlgorithm):
             state["dynamics_priors"][c][seg] = res.prior
             data[c, seg].update(cost=res.cost, dynamics=res.dynamics, sample_cost=res.sample_cost)
             self._add_task_seconds(res.seconds)
+            self._add_task_cpu("fits", res.cpu_s)
         self._add_seconds("fits", t0)
         return data
 
@@ -695,6 +711,11 @@ class MDGPS(BaseAlgorithm):
         timings = getattr(self, "last_timings", None)
         if timings is not None:
             timings[key] += time.perf_counter() - since
+
+    def _add_task_cpu(self, round_name: str, cpu_s: float) -> None:
+        task_cpu = getattr(self, "last_task_cpu", None)
+        if task_cpu is not None:
+            task_cpu[round_name].append(cpu_s)
 
     def _add_task_seconds(self, seconds: dict[str, float]) -> None:
         timings = getattr(self, "last_timings", None)
@@ -753,6 +774,7 @@ class MDGPS(BaseAlgorithm):
             state["controllers"][c][seg] = res.controller
             state["prev"][c][seg] = res.prev
             self._add_task_seconds(res.seconds)
+            self._add_task_cpu("c_steps", res.cpu_s)
             tag = f"c{c}_s{seg}"
             stats[f"train/kl_{tag}"] = res.kl
             stats[f"train/eta_{tag}"] = _geometric_mean(res.eta)

@@ -183,14 +183,17 @@ class SampleTask:
 
 @dataclass
 class SampleResult:
-    """The segments of one sample and the seconds they took (from after the reset)."""
+    """The segments of one sample, the seconds they took (from after the reset) and the
+    CPU seconds of the whole task (reset included) in the process that ran it."""
 
     segments: list[SegmentRollout]
     seconds: float
+    cpu_s: float = 0.0
 
 
 def sample_task(env: gym.Env, task: SampleTask) -> SampleResult:
     """Run one :class:`SampleTask` on ``env``."""
+    cpu0 = time.process_time()
     obs, info = env.reset(seed=task.seed, options={"condition": task.condition})
     t0 = time.perf_counter()
     L = len(task.noise)
@@ -202,4 +205,4 @@ def sample_task(env: gym.Env, task: SampleTask) -> SampleResult:
                            task.action_bounds, None, done_at_end=seg == L - 1)
         assert roll is not None  # no hook, so no stop
         segments.append(roll)
-    return SampleResult(segments, time.perf_counter() - t0)
+    return SampleResult(segments, time.perf_counter() - t0, time.process_time() - cpu0)

@@ -136,6 +136,11 @@ class MDGPSVecEnv(SubprocVecEnv):
                     raise exc
                 emit += 1
                 yield result
+        except KeyboardInterrupt:  # a second Ctrl-C stops at once: no waiting on the tasks
+            if running:
+                self.broken = "interrupted while tasks ran"
+                self._stop_workers()
+            raise
         finally:
             if self.broken is None:
                 while running:  # stopped early: let the workers finish, drop their results
