@@ -8,6 +8,7 @@ in this process or on a worker (:mod:`sb3_mdgps.mdgps.workers`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -116,8 +117,8 @@ class FitTask:
 class FitResult:
     """The cost expansion, the fitted dynamics and the updated prior of one task."""
 
-    cost: QuadraticCost
-    dynamics: LinearDynamics
+    cost: QuadraticCost | None  # None from fit_and_c_step_task
+    dynamics: LinearDynamics | None
     prior: Any
     sample_cost: np.ndarray  # (N,) each sample's total cost
     seconds: dict[str, float] = field(default_factory=dict)  # by phase ("cost", "prior", "fit")
@@ -160,9 +161,9 @@ class CStepTask:
     policy_actions: np.ndarray  # (N, T, dU)
     action_var: np.ndarray  # (dU,) the global policy's action variance
     prior_strength: float  # of the policy linearisation
-    dynamics: LinearDynamics
-    cost: QuadraticCost
-    sample_cost: np.ndarray  # (N,)
+    dynamics: LinearDynamics | None  # None: filled in by fit_and_c_step_task
+    cost: QuadraticCost | None
+    sample_cost: np.ndarray | None  # (N,)
     on_policy: bool  # whether this iteration sampled the global policy
     prev: dict[str, Any] | None  # the last iteration's step-rule numbers (None: first)
     step_mult: float
@@ -236,3 +237,15 @@ def c_step_task(env: gym.Env | None, task: CStepTask) -> CStepResult:
     return CStepResult(ctrl, eta, kl, step_mult, pol_lin, residual_var, prev,
                        {"linearisation": t1 - t0, "c_step": t2 - t1},
                        time.process_time() - cpu0)
+
+
+def fit_and_c_step_task(
+    env: gym.Env, tasks: tuple[FitTask, CStepTask]
+) -> tuple[FitResult, CStepResult]:
+    """:func:`fit_task`, then :func:`c_step_task` on its model; the fitted dynamics and cost
+    are not handed back (the S-step does not need them)."""
+    fit = fit_task(env, tasks[0])
+    cstep = c_step_task(env, dataclasses.replace(
+        tasks[1], dynamics=fit.dynamics, cost=fit.cost, sample_cost=fit.sample_cost
+    ))
+    return dataclasses.replace(fit, cost=None, dynamics=None), cstep

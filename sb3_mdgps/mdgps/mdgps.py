@@ -104,7 +104,8 @@ DEFAULT_DYNAMICS_PRIOR: dict[str, Any] = {
 }
 #: The parts of an iteration :attr:`MDGPS.last_timings` reports, in seconds: the wall time of
 #: each round in this process ("sampling", "fits", "c_steps", "s_step", and "policy_actions":
-#: the network at every sample, here), and the summed seconds the tasks of the parallel
+#: the network at every sample, here; after iteration 0 the fits and C-steps are one round,
+#: "fits"), and the summed seconds the tasks of the parallel
 #: rounds spent in each phase ("task_" + cost expansion, prior, fit, linearisation, c_step),
 #: on whichever worker ran them, and the CPU seconds of this process ("cpu_main").  Each
 #: task's CPU seconds, round by round, are in :attr:`MDGPS.last_task_cpu`.
@@ -662,11 +663,13 @@ class MDGPS(BaseAlgorithm):
             self.ep_info_buffer.extend(start[2])
             return False
         callback.on_rollout_end()
-        data = self._fit_models(samples)
         if k == 0:
+            data = self._fit_models(samples)
             # Imitate the initial controllers first, so the linearisation is meaningful.
             self._s_step(data, state["controllers"])
-        stats = self._c_steps(data)
+            stats = self._c_steps(data)
+        else:
+            data, stats = self._fit_and_c_steps(samples)
         loss = self._s_step(data, state["controllers"])
         self.last_timings["iteration"] = time.perf_counter() - t0
         self.last_timings["cpu_main"] = time.process_time() - cpu0
@@ -679,6 +682,16 @@ class MDGPS(BaseAlgorithm):
         """Stack each condition-segment's samples, expand the cost to second order (averaged
         over samples) and fit the dynamics under its GMM prior (one task each)."""
         t0 = time.perf_counter()
+        keys, tasks, data = self._fit_tasks(samples)
+        results = list(self._run(local_ops.fit_task, tasks, self._describe_task("fitting", keys)))
+        for key, res in zip(keys, results, strict=True):
+            self._commit_fit(key, res, data)
+        self._add_seconds("fits", t0)
+        return data
+
+    def _fit_tasks(
+        self, samples: list[list[list[SegmentRollout]]]
+    ) -> tuple[list[Key], list[local_ops.FitTask], dict[Key, dict[str, Any]]]:
         state = self._state
         keys: list[Key] = []
         tasks: list[local_ops.FitTask] = []
@@ -697,15 +710,40 @@ class MDGPS(BaseAlgorithm):
                     "on_policy": self.uses_global_policy(state["iteration"]),
                     "distance": [r.last_info.get("distance") for r in rolls],
                 }
-        results = list(self._run(local_ops.fit_task, tasks,
-                                 lambda j: f"fitting condition {keys[j][0]}, segment {keys[j][1]}"))
-        for (c, seg), res in zip(keys, results, strict=True):
-            state["dynamics_priors"][c][seg] = res.prior
-            data[c, seg].update(cost=res.cost, dynamics=res.dynamics, sample_cost=res.sample_cost)
-            self._add_task_seconds(res.seconds)
-            self._add_task_cpu("fits", res.cpu_s)
+        return keys, tasks, data
+
+    @staticmethod
+    def _describe_task(what: str, keys: list[Key]) -> Any:
+        return lambda j: f"{what} condition {keys[j][0]}, segment {keys[j][1]}"
+
+    def _commit_fit(self, key: Key, res: local_ops.FitResult, data: dict[Key, Any]) -> None:
+        c, seg = key
+        self._state["dynamics_priors"][c][seg] = res.prior
+        data[key].update(cost=res.cost, dynamics=res.dynamics, sample_cost=res.sample_cost)
+        self._add_task_seconds(res.seconds)
+
+    def _fit_and_c_steps(
+        self, samples: list[list[list[SegmentRollout]]]
+    ) -> tuple[dict[Key, dict[str, Any]], dict[str, float]]:
+        """:meth:`_fit_models` and :meth:`_c_steps` as one task per condition-segment (the
+        global policy's actions at the samples are known once they are sampled, unless an
+        S-step comes between, as at iteration 0): one round instead of two, and the fitted
+        dynamics and cost stay where they were fitted."""
+        t0 = time.perf_counter()
+        keys, fits, data = self._fit_tasks(samples)
+        var = self._policy_var()
+        csteps = [self._c_step_task(key, data[key], var) for key in keys]
+        self._add_seconds("policy_actions", t0)
+        pairs = list(zip(fits, csteps, strict=True))
+        results = list(self._run(local_ops.fit_and_c_step_task, pairs,
+                                 self._describe_task("fitting and the C-step of", keys)))
+        stats: dict[str, float] = {}
+        for key, (fit, cstep) in zip(keys, results, strict=True):
+            self._commit_fit(key, fit, data)
+            self._commit_c_step(key, cstep, data, stats)
+            self._add_task_cpu("fits", fit.cpu_s + cstep.cpu_s)
         self._add_seconds("fits", t0)
-        return data
+        return data, stats
 
     def _add_seconds(self, key: str, since: float) -> None:
         timings = getattr(self, "last_timings", None)
@@ -723,64 +761,76 @@ class MDGPS(BaseAlgorithm):
             for phase, value in seconds.items():
                 timings[f"task_{phase}"] += value
 
+    def _policy_var(self) -> np.ndarray:
+        return self.policy.action_var.cpu().numpy().astype(np.float64)
+
+    def _c_step_task(self, key: Key, d: dict[str, Any], var: np.ndarray) -> local_ops.CStepTask:
+        """The C-step of condition-segment ``key``, with the network's actions at its
+        samples computed here (the model's dynamics, cost and sample costs: ``d``'s, where
+        fitted already, else filled in by :func:`~local_ops.fit_and_c_step_task`)."""
+        state = self._state
+        c, seg = key
+        T, dU = self.segment_steps, state["dU"]
+        N = len(d["X"])
+        pol_u = self._fit_actions(
+            self.policy.mean_actions_numpy(d["O"].reshape(N * T, *d["O"].shape[2:]))
+        ).reshape(N, T, dU)
+        d["policy_actions"] = pol_u
+        return local_ops.CStepTask(
+            X=d["X"][:, :T],
+            policy_actions=pol_u,
+            action_var=var,
+            prior_strength=self.policy_prior_strength,
+            dynamics=d.get("dynamics"),
+            cost=d.get("cost"),
+            sample_cost=d.get("sample_cost"),
+            on_policy=d["on_policy"],
+            prev=state["prev"][c][seg],
+            step_mult=float(state["step_mult"][c, seg]),
+            eta=state["eta"][c, seg],
+            base_kl_step=self.base_kl_step,
+            step_rule=self.step_rule,
+            step_bounds=(self.min_step_mult, self.max_step_mult),
+            discount=self.lqr_discount,
+            per_step=self.kl_constraint == "per_step",
+        )
+
+    def _commit_c_step(
+        self, key: Key, res: local_ops.CStepResult, data: dict[Key, Any], stats: dict[str, float]
+    ) -> None:
+        state = self._state
+        c, seg = key
+        d = data[key]
+        d["policy_lin"], d["residual_var"] = res.policy_lin, res.residual_var
+        state["step_mult"][c, seg] = res.step_mult
+        state["eta"][c, seg] = res.eta
+        state["controllers"][c][seg] = res.controller
+        state["prev"][c][seg] = res.prev
+        self._add_task_seconds(res.seconds)
+        tag = f"c{c}_s{seg}"
+        stats[f"train/kl_{tag}"] = res.kl
+        stats[f"train/eta_{tag}"] = _geometric_mean(res.eta)
+        stats[f"train/step_mult_{tag}"] = float(res.step_mult)
+        stats[f"train/laplace_cost_{tag}"] = res.prev["laplace"]
+        stats[f"train/predicted_cost_{tag}"] = res.prev["predicted"]
+
     def _c_steps(self, data: dict[Key, dict[str, Any]]) -> dict[str, float]:
         """Linearise the global policy, adapt the step size and run the KL-constrained LQR
         update of every trained condition-segment (Algorithm 2, lines 12-14).  The network's
         actions at the samples are computed here; the rest is one task per
         condition-segment."""
         t0 = time.perf_counter()
-        state = self._state
-        T, dU = self.segment_steps, state["dU"]
-        var = self.policy.action_var.cpu().numpy().astype(np.float64)
+        var = self._policy_var()
         keys = sorted(data)
-        tasks: list[local_ops.CStepTask] = []
-        for c, seg in keys:
-            d = data[c, seg]
-            N = len(d["X"])
-            pol_u = self._fit_actions(
-                self.policy.mean_actions_numpy(d["O"].reshape(N * T, *d["O"].shape[2:]))
-            ).reshape(N, T, dU)
-            d["policy_actions"] = pol_u
-            tasks.append(local_ops.CStepTask(
-                X=d["X"][:, :T],
-                policy_actions=pol_u,
-                action_var=var,
-                prior_strength=self.policy_prior_strength,
-                dynamics=d["dynamics"],
-                cost=d["cost"],
-                sample_cost=d["sample_cost"],
-                on_policy=d["on_policy"],
-                prev=state["prev"][c][seg],
-                step_mult=float(state["step_mult"][c, seg]),
-                eta=state["eta"][c, seg],
-                base_kl_step=self.base_kl_step,
-                step_rule=self.step_rule,
-                step_bounds=(self.min_step_mult, self.max_step_mult),
-                discount=self.lqr_discount,
-                per_step=self.kl_constraint == "per_step",
-            ))
+        tasks = [self._c_step_task(key, data[key], var) for key in keys]
         self._add_seconds("policy_actions", t0)
         t1 = time.perf_counter()
-        results = list(self._run(
-            local_ops.c_step_task, tasks,
-            lambda j: f"the C-step of condition {keys[j][0]}, segment {keys[j][1]}"
-        ))
+        results = list(self._run(local_ops.c_step_task, tasks,
+                                 self._describe_task("the C-step of", keys)))
         stats: dict[str, float] = {}
-        for (c, seg), res in zip(keys, results, strict=True):
-            d = data[c, seg]
-            d["policy_lin"], d["residual_var"] = res.policy_lin, res.residual_var
-            state["step_mult"][c, seg] = res.step_mult
-            state["eta"][c, seg] = res.eta
-            state["controllers"][c][seg] = res.controller
-            state["prev"][c][seg] = res.prev
-            self._add_task_seconds(res.seconds)
+        for key, res in zip(keys, results, strict=True):
+            self._commit_c_step(key, res, data, stats)
             self._add_task_cpu("c_steps", res.cpu_s)
-            tag = f"c{c}_s{seg}"
-            stats[f"train/kl_{tag}"] = res.kl
-            stats[f"train/eta_{tag}"] = _geometric_mean(res.eta)
-            stats[f"train/step_mult_{tag}"] = float(res.step_mult)
-            stats[f"train/laplace_cost_{tag}"] = res.prev["laplace"]
-            stats[f"train/predicted_cost_{tag}"] = res.prev["predicted"]
         self._add_seconds("c_steps", t1)
         return stats
 
