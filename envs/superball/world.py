@@ -253,9 +253,10 @@ class World:
         sid = pb.saveState(physicsClientId=self.client)
         token = (sid, self.time, [r.get_internal_state() for r in self.robots])
         # PyBullet restores every contact's warm start except those of the rods' compound
-        # shapes on a heightfield (a hilly run differed by 1 cm within 2 s): continue from
-        # the restored state here too, so that every continuation is the same.  On the plane
-        # the restore is exact and this changes nothing.
+        # shapes on a heightfield (a hilly run differed by 1 cm within 2 s) and the contacts'
+        # friction anchors: continue from the restored state here too, so that every
+        # continuation is the same.  (So a run that takes a snapshot differs slightly, about
+        # 3e-4 m, from one that does not: the anchors start afresh.)
         self.restore_state(token)
         return token
 

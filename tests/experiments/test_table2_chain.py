@@ -57,10 +57,15 @@ def test_chained_run_equals_uninterrupted_run(env):
     ctrls = [_random_controller(rng, T, dX, 12, 0.2) for T in (3, 3)]
     seg1, seg2 = sample_chain(env, start, ctrls, n_samples=2, rng=rng)
     for i in range(2):
-        # Replay the same actions in one episode, no snapshot between the segments.
+        # Replay the same actions in one episode, never restoring.  The snapshot at the
+        # boundary is still taken: saving continues from the restored state (the contacts'
+        # friction anchors, which PyBullet does not save, start afresh), so that every
+        # continuation of a snapshot is the same; without it the run differs by ~3e-4 m.
         _, info = env.reset(options={"snapshot": start})
         states = [info["state"]]
-        for u in np.concatenate([seg1.U[i], seg2.U[i]]):
+        for t, u in enumerate(np.concatenate([seg1.U[i], seg2.U[i]])):
+            if t == len(seg1.U[i]):
+                env.unwrapped.discard_snapshot(env.unwrapped.snapshot())
             _, _, _, _, info = env.step(u.astype(np.float32))
             states.append(info["state"])
         chained = np.concatenate([seg1.X[i], seg2.X[i, 1:]])
