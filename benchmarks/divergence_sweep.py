@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import envs  # noqa: F401  (registers SuperBall-v0)
+from envs.superball.env import CONTROL_DT
 from envs.superball.scenarios import PRESETS
 from sb3_mdgps.baselines import PunctuatedRollingAgent
 from sb3_mdgps.evaluation.harness import run_trial
@@ -45,7 +46,7 @@ def _trial(job: tuple[str, str, int, float]) -> dict:
     name, scenario, trial, seconds = job
     agent = PunctuatedRollingAgent() if name == "hand_engineered" else RandomAgent(trial)
     res = run_trial(agent, scenario, trial, seconds, seed=0, agent_name=name)
-    speeds = np.linalg.norm(np.diff(res.com_path, axis=0), axis=1) / 0.1
+    speeds = np.linalg.norm(np.diff(res.com_path, axis=0), axis=1) / CONTROL_DT
     return {"agent": name, "scenario": scenario, "trial": trial, "face": res.face,
             "distance": res.distance, "max_tension": res.max_tension,
             "max_com_speed": float(speeds.max()), "diverged": res.diverged}

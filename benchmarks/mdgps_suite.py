@@ -25,24 +25,11 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 import envs  # noqa: F401  (registers the tasks)
-from envs.control_suite import reference_cost
+from envs.control_suite import policy_costs, reference_cost
 from sb3_mdgps.mdgps import MDGPS
 
 RESULTS = Path(__file__).parent / "results"
 TASKS = ("PendulumBalance-v0", "CartPoleBalance-v0", "BoundedIntegrator-v0")
-
-
-def policy_costs(model: MDGPS, env: gym.Env, horizon: int) -> np.ndarray:
-    raw, costs = env.unwrapped, []
-    for c in range(raw.n_conditions):
-        obs, _ = env.reset(seed=c, options={"condition": c})
-        total = 0.0
-        for _ in range(horizon):
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, *_ = env.step(action)
-            total -= float(reward)
-        costs.append(total)
-    return np.array(costs)
 
 
 class _PerIteration(BaseCallback):
@@ -77,13 +64,14 @@ def main() -> None:
     out = {"iterations": args.iterations, "params": params, "runs": []}
     for task in args.tasks:
         env = gym.make(task, obs_noise=0.0) if task == "BoundedIntegrator-v0" else gym.make(task)
-        probe = MDGPS(task, seed=0, _init_setup_model=False)
-        horizon = probe.n_segments * probe.segment_steps
-        reference = np.array([reference_cost(env.unwrapped, c, horizon)[0]
-                              for c in range(env.unwrapped.n_conditions)])
+        reference = None
         for seed in args.seeds:
             t0 = time.perf_counter()
             model = MDGPS(task, n_iterations=args.iterations, seed=seed, **params)
+            horizon = model.n_segments * model.segment_steps
+            if reference is None:  # the same task and schedule for every seed
+                reference = np.array([reference_cost(env.unwrapped, c, horizon)[0]
+                                      for c in range(env.unwrapped.n_conditions)])
             cb = _PerIteration(env, reference, horizon)
             model.learn(callback=cb)
             cb.ratios.append((policy_costs(model, env, horizon) / reference).tolist())

@@ -28,6 +28,7 @@ import numpy as np
 
 import envs  # noqa: F401  (registers SuperBall-v0)
 from envs.superball import geometry as g
+from envs.superball.actions import motor_angles_to_action
 from envs.superball.env import CONTROL_DT
 from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, RING_FACE_NODES, ground_ring_face
 from sb3_mdgps.baselines.hand_engineered import (
@@ -55,7 +56,7 @@ def _env(scenario: str = "normal") -> gym.Env:
 def pull_search(env: gym.Env) -> list[dict]:
     """Step 1: for every face, pull angle and level of the other cables, whether the robot
     lands on the next face."""
-    rows = []
+    rows, params = [], env.unwrapped.params  # the motor range the actions span
     for others, level in OTHERS.items():
         for face in range(6):
             for theta in PULL_ANGLES:
@@ -63,7 +64,7 @@ def pull_search(env: gym.Env) -> list[dict]:
                 start = info["com"]
                 rest = np.full(12, level, dtype=np.float32)
                 action = rest.copy()
-                action[RING_FACE_MOTORS[face]] = 2.0 * theta / 45.0 - 1.0
+                action[RING_FACE_MOTORS[face]] = motor_angles_to_action(theta, params)
                 for k in range(60):
                     _, _, _, _, info = env.step(action if k < 30 else rest)
                 landed = int(ground_ring_face(info["state"][None])[0])

@@ -219,6 +219,22 @@ class BoundedIntegratorEnv(ControlTaskEnv):
         return x.copy()
 
 
+def policy_costs(policy: Any, env: gym.Env, horizon: int) -> np.ndarray:
+    """Total cost (the negative return) of ``policy``'s deterministic actions over
+    ``horizon`` steps from each condition of the protocol env ``env`` (reset with the
+    condition as its seed), (C,); ``policy`` is anything with SB3's ``predict``."""
+    costs = []
+    for c in range(env.unwrapped.n_conditions):
+        obs, _ = env.reset(seed=c, options={"condition": c})
+        total = 0.0
+        for _ in range(horizon):
+            action, _ = policy.predict(obs, deterministic=True)
+            obs, reward, *_ = env.step(action)
+            total -= float(reward)
+        costs.append(total)
+    return np.array(costs)
+
+
 def rollout_cost(env: ControlTaskEnv, x0: np.ndarray, U: np.ndarray) -> float:
     """Total cost of the action sequence ``U`` (T, dU), clipped to the box, from ``x0``."""
     x, total = np.asarray(x0, dtype=np.float64), 0.0

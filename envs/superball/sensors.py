@@ -211,9 +211,10 @@ def noise_spans(mode: str, params: SuperBallParams, reference: str = "nominal") 
     """
     if reference not in NOISE_REFERENCES:
         raise ValueError(f"noise_reference must be one of {NOISE_REFERENCES}, got {reference!r}")
-    low, high = observation_bounds(mode, params)
     if reference == "full_scale":
+        low, high = observation_bounds(mode, params)
         return high - low
+    check_observation_mode(mode)
     stroke = params.motor_max_angle - params.motor_min_angle
     if mode == "limited":
         return np.full(LIMITED_DIM, ACCEL_NOISE_SPAN)

@@ -41,7 +41,6 @@ RESET_ACTION: float = float(motor_angles_to_action(
     NORMAL.initial_motor_angle,
     NORMAL.replace(motor_min_angle=NORMAL.spool_min_angle, motor_max_angle=NORMAL.spool_max_angle),
 ))
-TUNED_CONTRACT_S, TUNED_RELAX_S = 2.5, 1.0
 
 
 @dataclass(frozen=True)
@@ -80,7 +79,7 @@ class GaitTiming:
 
 
 #: Hand-tuned timing (benchmarks/tune_hand_engineered.py, results in benchmarks/results/).
-DEFAULT_TIMING = GaitTiming(contract_s=TUNED_CONTRACT_S, relax_s=TUNED_RELAX_S)
+DEFAULT_TIMING = GaitTiming(contract_s=2.5, relax_s=1.0)
 
 #: The env options the gait runs with: the 96-D state (to find the start face), no noise,
 #: NTRT's whole motor range.  No safe-action projection: the safe set lives in the agent's

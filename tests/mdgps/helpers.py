@@ -1,14 +1,15 @@
 """Reference answers for the MDGPS tests: the exact LQR optimum of the point-mass env and the
-cost of a policy run from each condition."""
+cost of a policy run from each condition (:func:`envs.control_suite.policy_costs`)."""
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 
+from envs.control_suite import policy_costs
 from envs.point_mass import PointMassEnv
 from sb3_mdgps.local import LinearDynamics, QuadraticCost, lqr
-from sb3_mdgps.mdgps import MDGPS
+
+__all__ = ["optimal_cost", "policy_costs"]
 
 
 def optimal_cost(env: PointMassEnv, x0: np.ndarray, horizon: int) -> float:
@@ -32,17 +33,3 @@ def optimal_cost(env: PointMassEnv, x0: np.ndarray, horizon: int) -> float:
         total += float(env.cost(x[None], u[None])[0][0])
         x = A @ x + B @ u
     return total
-
-
-def policy_costs(model: MDGPS, env: gym.Env, horizon: int) -> np.ndarray:
-    """Total cost of the deterministic global policy from each condition (C,)."""
-    costs = []
-    for c in range(env.unwrapped.n_conditions):
-        obs, _ = env.reset(seed=c, options={"condition": c})
-        total = 0.0
-        for _ in range(horizon):
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, *_ = env.step(action)
-            total -= float(reward)
-        costs.append(total)
-    return np.array(costs)
