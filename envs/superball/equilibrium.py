@@ -1,11 +1,10 @@
-"""Settled rest configurations of SUPERball on each ring face, computed once and cached.
+"""Rest configurations of SUPERball on its ring faces, and their placement on a terrain.
 
-The paper's six initial states (Section V.B) are the robot at rest on its six ring faces.  We
-find each by simulation: let the nominal shape contract to its prestressed shape in the air
-without gravity, set that face down on flat ground, switch gravity on and let it settle with
-extra (Bullet) velocity damping, then run on without that damping until it is at rest under
-the real dynamics.  The result is stored in a canonical frame: centre of mass above the origin,
-ground at z = 0, and the yaw that makes the natural rolling direction +x.
+The paper's six initial states (Section V.B) are the robot at rest on its six ring faces.
+:func:`envs.superball.robot.settled_configuration` finds each by simulation (and caches it);
+this module holds what a found rest is, :class:`Equilibrium`, stored in a canonical frame:
+centre of mass above the origin, ground at z = 0, and the yaw that makes the natural rolling
+direction +x; and :func:`place_configuration`, which puts it down on a terrain.
 
 Rolling direction: the ring faces circle the axis through the centroids of the two fully
 actuated faces; the robot rolls about it, so the net motion is horizontal and normal to that
@@ -14,20 +13,12 @@ axis, towards the next ring face (geometry.RING_FACES order).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from envs.superball import geometry as g
-from envs.superball.params import SuperBallParams
-
-SHAPE_S = 3.0  # s of damped settling in the air without gravity (the prestressed shape)
-SETTLE_DAMPED_S = 4.0  # s of settling with Bullet damping
-SETTLE_UNDAMPED_S = 2.0  # s under the real dynamics afterwards
-SETTLE_DAMPING = 0.9  # Bullet's linear/angular damping during the damped phase (1/s-like)
 
 
 @dataclass(frozen=True)
@@ -44,7 +35,7 @@ class Equilibrium:
     kinetic_energy: float  # J left at the end of settling
 
 
-def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotation matrix taking unit vector u onto unit vector v (Rodrigues)."""
     axis = np.cross(u, v)
     s, c = np.linalg.norm(axis), float(u @ v)
@@ -61,14 +52,15 @@ def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * kx + (1.0 - c) * kx @ kx
 
 
-def _move(centres: np.ndarray, quats: np.ndarray, rot: np.ndarray,
-          shift) -> tuple[np.ndarray, np.ndarray]:
+def move_poses(centres: np.ndarray, quats: np.ndarray, rot: np.ndarray,
+               shift) -> tuple[np.ndarray, np.ndarray]:
     """Rod poses moved rigidly: rotated by ``rot`` (3, 3) about the origin, then shifted."""
     turned = (Rotation.from_matrix(rot) * Rotation.from_quat(quats)).as_quat()
     return centres @ rot.T + np.asarray(shift, dtype=np.float64), turned
 
 
-def _yaw(angle: float) -> np.ndarray:
+def yaw_rotation(angle: float) -> np.ndarray:
+    """Rotation matrix (3, 3) about +z by ``angle`` rad."""
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -82,70 +74,6 @@ def rolling_direction(nodes: np.ndarray, face: int) -> np.ndarray:
     here = nodes[list(g.RING_FACES[face][0])].mean(axis=0)
     ahead = nodes[list(g.RING_FACES[(face + 1) % len(g.RING_FACES)][0])].mean(axis=0)
     return heading if heading @ (ahead - here) > 0 else -heading
-
-
-@functools.lru_cache(maxsize=256)
-def settled_configuration(
-    params: SuperBallParams,
-    physics_dt: float,
-    gravity: float,
-    face: int,
-    motor_angles: tuple[float, ...],
-) -> Equilibrium:
-    """The robot at rest on ring face ``face`` on flat ground (cached per argument set).
-
-    ``gravity`` is the magnitude in m/s^2, ``motor_angles`` the 12 fixed motor angles (rad).
-    """
-    from envs.superball.robot import SuperBallRobot
-    from envs.superball.world import STANDARD_GRAVITY, World
-
-    if not 0 <= face < len(g.RING_FACES):
-        raise ValueError(f"face must be in 0..5, got {face!r}")
-    with World("flat", gravity_scale=gravity / STANDARD_GRAVITY, physics_dt=physics_dt) as world:
-        robot = SuperBallRobot(world, params)
-        theta = np.asarray(motor_angles, dtype=np.float64)
-        robot.reset_motors(theta)
-        for body in robot.body_ids:
-            pb.changeDynamics(body, -1, linearDamping=SETTLE_DAMPING,
-                              angularDamping=SETTLE_DAMPING, physicsClientId=world.client)
-        # 1. the prestressed shape, floating (far above the ground, no gravity)
-        pb.setGravity(0.0, 0.0, 0.0, physicsClientId=world.client)
-        robot.set_node_configuration(g.nominal_nodes(params.rod_length) + [0.0, 0.0, 10.0])
-        world.step_for(SHAPE_S)
-        # 2. face down on the ground, gravity on
-        nodes = robot.node_positions()
-        face_nodes = list(g.RING_FACES[face][0])
-        down = nodes[face_nodes].mean(axis=0) - nodes.mean(axis=0)
-        tilt = _rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0]))
-        lift = params.rod_radius - (nodes @ tilt.T)[:, 2].min()
-        robot.set_rod_poses(*_move(*robot.rod_poses(), tilt, [0.0, 0.0, lift]))
-        pb.setGravity(*world.gravity.tolist(), physicsClientId=world.client)
-        world.step_for(SETTLE_DAMPED_S)
-        for body in robot.body_ids:
-            pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
-                              physicsClientId=world.client)
-        world.step_for(SETTLE_UNDAMPED_S)
-        nodes = robot.node_positions()
-        centres, quats = robot.rod_poses()
-        tensions = robot.cable_tensions()
-        energy = robot.kinetic_energy()
-
-    lowest = set(np.argsort(nodes[:, 2])[:3].tolist())
-    if lowest != set(face_nodes):
-        raise RuntimeError(
-            f"face {face} {tuple(face_nodes)} is not a stable rest for these parameters, "
-            f"gravity {gravity} m/s^2 and motor angles {motor_angles}: the robot tipped onto "
-            f"nodes {sorted(lowest)}"
-        )
-    heading = rolling_direction(nodes, face)
-    com = nodes.mean(axis=0)
-    yaw = _yaw(-np.arctan2(heading[1], heading[0]))
-    shift = -np.array([com[0], com[1], 0.0]) @ yaw.T
-    nodes = nodes @ yaw.T + shift
-    centres, quats = _move(centres, quats, yaw, shift)
-    for a in (nodes, centres, quats, tensions):
-        a.setflags(write=False)
-    return Equilibrium(face, tuple(motor_angles), nodes, centres, quats, tensions, energy)
 
 
 def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]
@@ -169,7 +97,7 @@ def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]
     clearance = canon[face_nodes, 2]
     ground0 = [x, y, world.ground_height(x, y)]
     if world.terrain == "flat":
-        return _move(eq.centres, eq.quats, np.eye(3), ground0)
+        return move_poses(eq.centres, eq.quats, np.eye(3), ground0)
     nodes = canon + ground0
     rot, shift = np.eye(3), np.asarray(ground0)
     for _ in range(3):  # the tilt moves the face nodes' xy a little: iterate to a fixed point
@@ -177,7 +105,7 @@ def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]
         pts[:, 2] = [world.ground_height(px, py) for px, py in pts[:, :2]]
         normal = np.cross(pts[1] - pts[0], pts[2] - pts[0])
         normal *= np.sign(normal[2]) / np.linalg.norm(normal)
-        rot = _rotation_between(np.array([0.0, 0.0, 1.0]), normal)
+        rot = rotation_between(np.array([0.0, 0.0, 1.0]), normal)
         shift = np.array([x, y, world.ground_height(x, y)])
         nodes = canon @ rot.T + shift
         ground = np.array([world.ground_height(px, py) for px, py in nodes[face_nodes, :2]])
@@ -185,4 +113,4 @@ def place_configuration(eq: Equilibrium, world, xy: tuple[float, float]
         lift = np.mean(clearance / normal[2] - (nodes[face_nodes, 2] - ground))
         nodes[:, 2] += lift
         shift[2] += lift
-    return _move(eq.centres, eq.quats, rot, shift)
+    return move_poses(eq.centres, eq.quats, rot, shift)

@@ -7,11 +7,15 @@ six rod states and the compiled kernel of :mod:`envs.superball.kernel` (the math
 the robot applies, per rod, one net force at the centre of mass and one torque (12 PyBullet
 calls instead of 48).  The cables end on the rods' surfaces, as NTRT attaches them, so their
 torques also hold each rod's spin about its own axis.
+
+:func:`settled_configuration` finds the robot's rest on each ring face by simulation, which
+:meth:`SuperBallRobot.place_on_face` puts down on the world's terrain.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import functools
+from typing import Any
 
 import numpy as np
 import pybullet as pb
@@ -19,13 +23,19 @@ import pybullet as pb
 from envs.superball import geometry as g
 from envs.superball import kernel as kn
 from envs.superball.cables import ANG, LIN, POS, QUAT, CableNetwork, cable_tension, rod_inertia
+from envs.superball.equilibrium import (
+    Equilibrium,
+    move_poses,
+    place_configuration,
+    rolling_direction,
+    rotation_between,
+    yaw_rotation,
+)
 from envs.superball.params import NORMAL, SuperBallParams
 from envs.superball.state import STATE_DIM
+from envs.superball.world import STANDARD_GRAVITY, World
 
-if TYPE_CHECKING:
-    from envs.superball.world import World
-
-__all__ = ["SuperBallRobot", "cable_tension"]
+__all__ = ["SuperBallRobot", "cable_tension", "settled_configuration"]
 
 _physics_step = kn.physics_step  # module-level name: one lookup less in the hot path
 _TORQUE, _CENTRE = g.N_RODS, 2 * g.N_RODS  # first torque and centre rows of the wrenches
@@ -382,11 +392,9 @@ class SuperBallRobot:
         ``geometry.RING_FACES``) at ground position ``xy``, heading +x, on the world's terrain.
 
         The settled equilibrium for (params, physics step, gravity, motor angles) is computed
-        once per process and cached (:mod:`envs.superball.equilibrium`).  ``motor_angles``
+        once per process and cached (:func:`settled_configuration`).  ``motor_angles``
         defaults to ``params.initial_motor_angle`` for every motor.
         """
-        from envs.superball.equilibrium import place_configuration, settled_configuration
-
         if isinstance(face, bool) or not isinstance(face, (int, np.integer)) or not (
             0 <= int(face) < len(g.RING_FACES)
         ):
@@ -456,3 +464,75 @@ def rod_collision_shape(params: SuperBallParams, client: int) -> int:
         collisionFramePositions=[[0.0, 0.0, 0.0], [0.0, 0.0, -half], [0.0, 0.0, half]],
         physicsClientId=client,
     )
+
+
+SHAPE_S = 3.0  # s of damped settling in the air without gravity (the prestressed shape)
+SETTLE_DAMPED_S = 4.0  # s of settling with Bullet damping
+SETTLE_UNDAMPED_S = 2.0  # s under the real dynamics afterwards
+SETTLE_DAMPING = 0.9  # Bullet's linear/angular damping during the damped phase (1/s-like)
+
+
+@functools.lru_cache(maxsize=256)
+def settled_configuration(
+    params: SuperBallParams,
+    physics_dt: float,
+    gravity: float,
+    face: int,
+    motor_angles: tuple[float, ...],
+) -> Equilibrium:
+    """The robot at rest on ring face ``face`` on flat ground (cached per argument set), in
+    the canonical frame of :class:`~envs.superball.equilibrium.Equilibrium`.
+
+    ``gravity`` is the magnitude in m/s^2, ``motor_angles`` the 12 fixed motor angles (rad).
+    Found by simulation: the nominal shape contracts to its prestressed shape in the air
+    without gravity, that face is set down on flat ground, gravity comes on and the robot
+    settles with extra (Bullet) velocity damping, then runs on without that damping until it
+    is at rest under the real dynamics.
+    """
+    if not 0 <= face < len(g.RING_FACES):
+        raise ValueError(f"face must be in 0..5, got {face!r}")
+    with World("flat", gravity_scale=gravity / STANDARD_GRAVITY, physics_dt=physics_dt) as world:
+        robot = SuperBallRobot(world, params)
+        theta = np.asarray(motor_angles, dtype=np.float64)
+        robot.reset_motors(theta)
+        for body in robot.body_ids:
+            pb.changeDynamics(body, -1, linearDamping=SETTLE_DAMPING,
+                              angularDamping=SETTLE_DAMPING, physicsClientId=world.client)
+        # 1. the prestressed shape, floating (far above the ground, no gravity)
+        pb.setGravity(0.0, 0.0, 0.0, physicsClientId=world.client)
+        robot.set_node_configuration(g.nominal_nodes(params.rod_length) + [0.0, 0.0, 10.0])
+        world.step_for(SHAPE_S)
+        # 2. face down on the ground, gravity on
+        nodes = robot.node_positions()
+        face_nodes = list(g.RING_FACES[face][0])
+        down = nodes[face_nodes].mean(axis=0) - nodes.mean(axis=0)
+        tilt = rotation_between(down / np.linalg.norm(down), np.array([0, 0, -1.0]))
+        lift = params.rod_radius - (nodes @ tilt.T)[:, 2].min()
+        robot.set_rod_poses(*move_poses(*robot.rod_poses(), tilt, [0.0, 0.0, lift]))
+        pb.setGravity(*world.gravity.tolist(), physicsClientId=world.client)
+        world.step_for(SETTLE_DAMPED_S)
+        for body in robot.body_ids:
+            pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
+                              physicsClientId=world.client)
+        world.step_for(SETTLE_UNDAMPED_S)
+        nodes = robot.node_positions()
+        centres, quats = robot.rod_poses()
+        tensions = robot.cable_tensions()
+        energy = robot.kinetic_energy()
+
+    lowest = set(np.argsort(nodes[:, 2])[:3].tolist())
+    if lowest != set(face_nodes):
+        raise RuntimeError(
+            f"face {face} {tuple(face_nodes)} is not a stable rest for these parameters, "
+            f"gravity {gravity} m/s^2 and motor angles {motor_angles}: the robot tipped onto "
+            f"nodes {sorted(lowest)}"
+        )
+    heading = rolling_direction(nodes, face)
+    com = nodes.mean(axis=0)
+    yaw = yaw_rotation(-np.arctan2(heading[1], heading[0]))
+    shift = -np.array([com[0], com[1], 0.0]) @ yaw.T
+    nodes = nodes @ yaw.T + shift
+    centres, quats = move_poses(centres, quats, yaw, shift)
+    for a in (nodes, centres, quats, tensions):
+        a.setflags(write=False)
+    return Equilibrium(face, tuple(motor_angles), nodes, centres, quats, tensions, energy)

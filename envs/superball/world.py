@@ -17,13 +17,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import pybullet as pb
-
-if TYPE_CHECKING:
-    from envs.superball.robot import SuperBallRobot
 
 TERRAINS = ("flat", "hilly", "uphill", "downhill")
 
@@ -49,6 +46,28 @@ TERRAIN_GRID = 0.2
 TERRAIN_EXTENT = (-30.0, 70.0, -35.0, 35.0)
 SLOPE = 0.1  # rad (paper, Table I "uphill"/"downhill": 0.1 rad slopes)
 SOLVER_ITERATIONS = 50  # PyBullet's default; contacts only (the cables are explicit forces)
+
+
+class Body(Protocol):
+    """What a :class:`World` asks of a robot it drives.
+
+    ``envs.superball.robot.SuperBallRobot`` is one.  The world knows its robots only through
+    this protocol, so the robot module builds on this one and not the other way round.
+    """
+
+    world: World
+
+    def pre_step(self, dt: float) -> None:
+        """Apply the motors' update and the cable forces of one physics step of ``dt`` s."""
+
+    def drop_contacts(self) -> None:
+        """Forget the robot's PyBullet contacts (before a state is restored)."""
+
+    def get_internal_state(self) -> dict[str, Any]:
+        """The robot's own state beside PyBullet's (motors, tension records)."""
+
+    def set_internal_state(self, s: dict[str, Any]) -> None:
+        """Inverse of :meth:`get_internal_state`."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +138,7 @@ class World:
         #: Changes whenever the World changes PyBullet's state (each step, each restore):
         #: robots keep a rod read while it is unchanged.
         self.state_version = 0
-        self.robots: list[SuperBallRobot] = []
+        self.robots: list[Body] = []
         self._heightfield: _Heightfield | None = None
         self._slope = {"uphill": SLOPE, "downhill": -SLOPE}.get(terrain, 0.0)
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
@@ -211,7 +230,7 @@ class World:
         return n / np.linalg.norm(n)
 
     # ------------------------------------------------------------------ robots and stepping
-    def add_robot(self, robot: SuperBallRobot) -> None:
+    def add_robot(self, robot: Body) -> None:
         """Register ``robot`` so that :meth:`step` drives it (idempotent)."""
         if robot.world is not self:
             raise ValueError("robot was built in another World")

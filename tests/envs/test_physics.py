@@ -14,9 +14,8 @@ from envs.superball import geometry as g
 from envs.superball import kernel
 from envs.superball.cables import CableNetwork, cable_tension, motor_step, rod_inertia
 from envs.superball.env import CONTROL_DT
-from envs.superball.equilibrium import settled_configuration
 from envs.superball.params import HEAVY, NORMAL
-from envs.superball.robot import SuperBallRobot, rod_collision_shape
+from envs.superball.robot import SuperBallRobot, rod_collision_shape, settled_configuration
 from envs.superball.state import STATE_DIM, build_state
 from envs.superball.world import DEFAULT_PHYSICS_DT, TERRAINS, World
 
