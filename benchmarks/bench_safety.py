@@ -49,7 +49,9 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from envs.safety import (  # noqa: E402
+from envs.superball.actions import action_to_rest_lengths  # noqa: E402
+from envs.superball.params import NORMAL  # noqa: E402
+from envs.superball.safety import (  # noqa: E402
     SafeActionProjector,
     TensionCheck,
     TensionModel,
@@ -57,9 +59,7 @@ from envs.safety import (  # noqa: E402
     load_default_projector,
     load_default_safe_set,
 )
-from envs.safety.builder import SCREEN_TOL  # noqa: E402
-from envs.superball.actions import action_to_rest_lengths  # noqa: E402
-from envs.superball.params import NORMAL  # noqa: E402
+from envs.superball.safety.builder import SCREEN_TOL  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results" / "bench_safety.json"
 LIMITS = (250.0, 300.0, 350.0, 400.0)

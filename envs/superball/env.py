@@ -134,7 +134,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             one passes untouched; ``info["action_projected"]``,
             ``info["action_moved"]`` and ``info["projection_distance"]`` report it.
         action_projector: the projector ``safe_actions`` uses; ``None`` takes
-            ``envs.safety.load_default_projector(params)``, shared by the envs of a process.
+            ``envs.superball.safety.load_default_projector(params)``, shared by the envs of a
+            process.
         render_mode: ``None``, ``"rgb_array"`` (offscreen, camera following the robot) or
             ``"human"`` (PyBullet GUI).
         render_width, render_height: image size of ``"rgb_array"`` (pixels).
@@ -488,10 +489,10 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _load_projector(self):
         try:
-            from envs.safety import load_default_projector
+            from envs.superball.safety import load_default_projector
         except ImportError as exc:
             raise ImportError(
-                "safe_actions=True needs envs.safety.load_default_projector, which is not "
-                f"available ({exc})"
+                "safe_actions=True needs envs.superball.safety.load_default_projector, which is "
+                f"not available ({exc})"
             ) from exc
         return load_default_projector(self.params)

@@ -432,7 +432,7 @@ def test_episodes_do_not_depend_on_earlier_ones(make_env):
 
 
 def test_safe_actions_command_the_projected_action(make_env):
-    from envs.safety import SafeActionProjector
+    from envs.superball.safety import SafeActionProjector
 
     safe_set = np.array([-np.ones(12), np.zeros(12), np.linspace(-1, 1, 12)])
     projector = SafeActionProjector(safe_set, method="exact")  # no check: always to the set
@@ -454,8 +454,8 @@ def test_safe_actions_command_the_projected_action(make_env):
 @pytest.fixture(scope="module")
 def checked_projector():
     """A small real safe set (400 N) whose projector lets safe commands through."""
-    from envs.safety import SafeActionProjector, TensionCheck, build_safe_set
     from envs.superball.params import NORMAL
+    from envs.superball.safety import SafeActionProjector, TensionCheck, build_safe_set
 
     safe = build_safe_set(NORMAL, 20, tension_limit=400.0, seed=2, batch_size=128)
     return SafeActionProjector(safe.actions, check=TensionCheck(NORMAL, tension_limit=400.0),

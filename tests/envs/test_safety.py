@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from envs.safety import (
+from envs.superball.actions import action_to_motor_angles, action_to_rest_lengths
+from envs.superball.cables import POS, QUAT, CableNetwork
+from envs.superball.geometry import N_ACTUATED, RODS, nominal_nodes
+from envs.superball.params import HEAVY, NORMAL
+from envs.superball.safety import (
     SafeActionProjector,
     SafeSetError,
     TensionCheck,
@@ -18,13 +22,9 @@ from envs.safety import (
     load_safe_set,
     save_safe_set,
 )
-from envs.safety.builder import partial_path
-from envs.safety.defaults import CACHE_ENV_VAR, default_cache_dir, default_set_path
-from envs.safety.safe_set import SafeSet
-from envs.superball.actions import action_to_motor_angles, action_to_rest_lengths
-from envs.superball.cables import POS, QUAT, CableNetwork
-from envs.superball.geometry import N_ACTUATED, RODS, nominal_nodes
-from envs.superball.params import HEAVY, NORMAL
+from envs.superball.safety.builder import partial_path
+from envs.superball.safety.defaults import CACHE_ENV_VAR, default_cache_dir, default_set_path
+from envs.superball.safety.safe_set import SafeSet
 
 #: The set-level tests use a limit that keeps about half of the action space (250 N, the
 #: robot's own limit, keeps about 3 %; see test_default_limit_keeps_a_few_percent).
@@ -279,7 +279,7 @@ def test_every_member_is_below_the_limit(small_set, model):
 
 def test_build_keeps_exactly_the_safe_candidates(model):
     """The kept actions are exactly the candidates below the limit, in sampling order."""
-    from envs.safety.builder import sample_batch
+    from envs.superball.safety.builder import sample_batch
 
     s = build_safe_set(NORMAL, 10, tension_limit=LIMIT, seed=5, batch_size=128)
     cand = sample_batch(5, 0, 128)
@@ -425,7 +425,7 @@ def checked(request, small_set, check) -> SafeActionProjector:
 def test_check_decides_as_the_builder(check, small_set, model):
     """Every member is safe, and on fresh candidates the check keeps exactly what the
     builder's screening keeps."""
-    from envs.safety.builder import SCREEN_TOL, sample_batch, screen
+    from envs.superball.safety.builder import SCREEN_TOL, sample_batch, screen
 
     assert check.is_safe(small_set.actions).all()
     cand = sample_batch(9, 0, 256)
@@ -457,7 +457,7 @@ def test_default_limit_keeps_a_few_percent():
 def test_verdict_near_the_limit_comes_from_the_batch(monkeypatch):
     """A single-setting verdict within DECISIVE_MARGIN of the limit is confirmed by the
     builder's batched solve; repeated commands are answered from the cache."""
-    from envs.safety import check as check_mod
+    from envs.superball.safety import check as check_mod
 
     a = np.random.default_rng(16).uniform(-1, 1, size=(1, 12))
     t = TensionCheck(NORMAL).max_tensions(a)[0]
@@ -604,7 +604,7 @@ def test_default_projector_builds_once_and_caches(tmp_path, monkeypatch):
 
 
 def test_command_line_builds_resumes_and_refuses(tmp_path, capsys):
-    from envs.safety.build import main
+    from envs.superball.safety.build import main
 
     out = tmp_path / "cli.npz"
     args = ["--size", "8", "--limit", str(LIMIT), "--out", str(out), "--batch-size", "32",

@@ -181,8 +181,8 @@ def test_gait_settings_are_under_the_safety_limit():
     """The gait's two kinds of setting (every cable at NTRT's 0 rad; one ring-face cable at
     45 rad, the rest at 0 rad) stay under the hardware's 250 N in the static tension model
     the safe set is built with, though the gait runs outside the agent's command range."""
-    from envs.safety.tension_model import TensionModel
     from envs.superball.params import NORMAL
+    from envs.superball.safety.tension_model import TensionModel
 
     relaxed = NORMAL.angle_to_rest_length(NORMAL.spool_min_angle)
     rest = np.full((7, 12), relaxed)

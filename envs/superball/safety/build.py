@@ -1,6 +1,6 @@
 """Command line: build (or resume building) a safe-action set.
 
-    python -m envs.safety.build --size 100000 --seed 0 --out safe_set.npz [--robot normal]
+    python -m envs.superball.safety.build --size 100000 --seed 0 --out safe_set.npz [--robot normal]
         [--limit 250] [--batch-size 8192] [--max-candidates N] [--workers 2]
 
 Without ``--out`` the set goes to the default cache (what ``load_default_projector`` uses).
@@ -12,14 +12,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from envs.safety.builder import DEFAULT_BATCH_SIZE, build_safe_set
-from envs.safety.defaults import DEFAULT_SEED, DEFAULT_SIZE, default_set_path
-from envs.safety.safe_set import SafeSetError, load_safe_set
 from envs.superball.params import ROBOTS
+from envs.superball.safety.builder import DEFAULT_BATCH_SIZE, build_safe_set
+from envs.superball.safety.defaults import DEFAULT_SEED, DEFAULT_SIZE, default_set_path
+from envs.superball.safety.safe_set import SafeSetError, load_safe_set
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m envs.safety.build", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m envs.superball.safety.build",
+                                     description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--size", type=int, default=DEFAULT_SIZE, help="safe settings wanted")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)

@@ -1,9 +1,10 @@
 """Build the safe-action set by rejection sampling (paper, Section IV.A).
 
 Candidates are drawn uniformly over the normalised action space [-1, 1]^12; each one's
-gravity-free equilibrium tensions come from :class:`~envs.safety.tension_model.TensionModel`,
-and it is kept if its largest tension is below the limit.  Batch ``i`` is drawn from the seed
-sequence ``(seed, i)``, so a build is reproducible and an interrupted build resumed from its
+gravity-free equilibrium tensions come from
+:class:`~envs.superball.safety.tension_model.TensionModel`, and it is kept if its largest
+tension is below the limit.  Batch ``i`` is drawn from the seed sequence ``(seed, i)``, so a
+build is reproducible and an interrupted build resumed from its
 partial file gives exactly the set an uninterrupted one would.
 """
 
@@ -18,7 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.safety.safe_set import (
+from envs.superball.actions import action_to_rest_lengths
+from envs.superball.geometry import N_ACTUATED
+from envs.superball.params import SuperBallParams
+from envs.superball.safety.safe_set import (
     SafeSet,
     SafeSetError,
     check_matches,
@@ -26,10 +30,7 @@ from envs.safety.safe_set import (
     make_meta,
     save_safe_set,
 )
-from envs.safety.tension_model import TensionModel
-from envs.superball.actions import action_to_rest_lengths
-from envs.superball.geometry import N_ACTUATED
-from envs.superball.params import SuperBallParams
+from envs.superball.safety.tension_model import TensionModel
 
 #: Candidates per batch (and per checkpoint of a resumable build).
 DEFAULT_BATCH_SIZE = 8192

@@ -1,6 +1,6 @@
 """Replace an unsafe commanded action by its nearest safe action under the L1 norm (Sec. IV.A).
 
-With a :class:`~envs.safety.check.TensionCheck`, a command whose static tensions are below
+With a :class:`~envs.superball.safety.check.TensionCheck`, a command whose static tensions are below
 the limit passes through untouched and only an unsafe one is replaced by its nearest member
 of the set; without one, every command is replaced by its nearest member.  Either way a
 result projects onto itself (idempotence), and single and batched queries agree.
@@ -24,8 +24,8 @@ import numpy as np
 from sklearn.cluster import MiniBatchKMeans
 from sklearn.neighbors import NearestNeighbors
 
-from envs.safety.check import TensionCheck
 from envs.superball.geometry import N_ACTUATED
+from envs.superball.safety.check import TensionCheck
 
 #: Cells scanned per query by the inverted file.
 DEFAULT_N_PROBE = 4

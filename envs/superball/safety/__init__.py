@@ -5,17 +5,17 @@ limit, a check of a commanded action's tensions, and a projector that passes a s
 through and replaces an unsafe one by its nearest (L1) safe setting.
 """
 
-from envs.safety.builder import build_safe_set
-from envs.safety.check import TensionCheck
-from envs.safety.defaults import (
+from envs.superball.safety.builder import build_safe_set
+from envs.superball.safety.check import TensionCheck
+from envs.superball.safety.defaults import (
     DEFAULT_SIZE,
     default_cache_dir,
     load_default_projector,
     load_default_safe_set,
 )
-from envs.safety.projector import SafeActionProjector
-from envs.safety.safe_set import SafeSet, SafeSetError, load_safe_set, save_safe_set
-from envs.safety.tension_model import Equilibrium, TensionModel
+from envs.superball.safety.projector import SafeActionProjector
+from envs.superball.safety.safe_set import SafeSet, SafeSetError, load_safe_set, save_safe_set
+from envs.superball.safety.tension_model import Equilibrium, TensionModel
 
 __all__ = [
     "DEFAULT_SIZE",

@@ -8,8 +8,8 @@ gravity-free equilibrium with the same model and tolerance the builder screens c
 with, so a command is safe exactly when the builder would have kept it.
 
 The env checks one command per control step, so a single setting takes a compiled path
-(:meth:`~envs.safety.tension_model.TensionModel.equilibrium_one`: the batch's start, Newton
-steps and line search, tensions equal to about 1e-10 N).  A verdict it gives within
+(:meth:`~envs.superball.safety.tension_model.TensionModel.equilibrium_one`: the batch's start,
+Newton steps and line search, tensions equal to about 1e-10 N).  A verdict it gives within
 :data:`DECISIVE_MARGIN` of the limit, or without converging, is taken from the batched solve
 the builder uses instead, so no action changes side.  The last few verdicts are kept, since
 commands often repeat (a policy holding a setting, the projection of an unsafe command).
@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.safety.builder import SCREEN_TOL
-from envs.safety.tension_model import TensionModel
 from envs.superball.actions import action_to_rest_lengths
 from envs.superball.geometry import N_ACTUATED
 from envs.superball.params import NORMAL, SuperBallParams
+from envs.superball.safety.builder import SCREEN_TOL
+from envs.superball.safety.tension_model import TensionModel
 
 #: N: a single-setting verdict this close to the limit is confirmed by the batched solve (the
 #: two paths agree to about 1e-10 N; this leaves seven orders of magnitude).

@@ -18,11 +18,11 @@ import json
 import os
 from pathlib import Path
 
-from envs.safety.builder import build_safe_set
-from envs.safety.check import TensionCheck
-from envs.safety.projector import SafeActionProjector
-from envs.safety.safe_set import SafeSet, load_safe_set, model_params
 from envs.superball.params import NORMAL, SuperBallParams
+from envs.superball.safety.builder import build_safe_set
+from envs.superball.safety.check import TensionCheck
+from envs.superball.safety.projector import SafeActionProjector
+from envs.superball.safety.safe_set import SafeSet, load_safe_set, model_params
 
 #: Safe settings in the default set (the paper used about 10^8; this builds in minutes).
 DEFAULT_SIZE = 100_000
@@ -85,7 +85,7 @@ def load_default_projector(
     """Projector on the default set for ``params`` (limit ``params.safe_tension_limit``).
 
     With ``check_tensions`` (the default) safe commands pass through untouched
-    (:class:`~envs.safety.check.TensionCheck`).  The projector is shared: the same object
+    (:class:`~envs.superball.safety.check.TensionCheck`).  The projector is shared: the same object
     comes back for the same set file (path and modification time) and settings.
     """
     if method not in ("ivf", "exact"):
