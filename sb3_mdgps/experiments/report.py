@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from envs.superball.env import CONTROL_DT  # noqa: E402
-from sb3_mdgps.experiments.table2 import (  # noqa: E402
+from sb3_mdgps.experiments.records import (  # noqa: E402
     ARMS,
     PAPER_TABLE2,
     ArmResult,
