@@ -393,7 +393,7 @@ class MDGPS(BaseAlgorithm):
         dU = int(np.prod(self.action_space.shape))
         L, T = self.n_segments, self.segment_steps
         if self._init_controllers_source is not None:
-            controllers = check_controllers(load_controllers(self._init_controllers_source),
+            controllers = check_controllers(load_controllers(self._init_controllers_source, MDGPS),
                                             C, L, T, dX, dU)
         else:
             controllers = [

@@ -37,15 +37,15 @@ def _model_file(source: Path) -> Path:
     return finals[0]
 
 
-def load_controllers(source: Any) -> Controllers:
-    """The local controllers, ``[condition][segment]``, of ``source``: an MDGPS model, a path
-    to a saved one or a run folder holding one, or the nested list itself."""
-    from sb3_mdgps.mdgps.mdgps import MDGPS  # the algorithm imports this module
-
-    if isinstance(source, MDGPS):
+def load_controllers(source: Any, algo: type) -> Controllers:
+    """The local controllers, ``[condition][segment]``, of ``source``: a model of ``algo``
+    (the MDGPS class, which passes itself: the algorithm builds on this module, not the other
+    way round), a path to a saved one or a run folder holding one, or the nested list
+    itself."""
+    if isinstance(source, algo):
         return source.controllers
     if isinstance(source, (str, os.PathLike)):
-        return MDGPS.load(_model_file(Path(source)), device="cpu").controllers
+        return algo.load(_model_file(Path(source)), device="cpu").controllers
     if isinstance(source, list) and all(isinstance(row, list) for row in source):
         return source
     raise ValueError("init_controllers must be an MDGPS model, a path to a saved one or a run "
