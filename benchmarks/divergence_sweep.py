@@ -23,7 +23,7 @@ import numpy as np
 import envs  # noqa: F401  (registers SuperBall-v0)
 from envs.superball.env import CONTROL_DT
 from envs.superball.scenarios import PRESETS
-from sb3_mdgps.baselines import PunctuatedRollingAgent
+from sb3_mdgps.agents import PunctuatedRollingAgent
 from sb3_mdgps.evaluation.harness import run_trial
 
 RESULTS = Path(__file__).parent / "results"

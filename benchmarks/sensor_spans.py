@@ -31,7 +31,7 @@ from envs.superball.sensors import (
     full_observation,
 )
 from envs.superball.state import MOTOR_VEL, NODE_POS, NODE_VEL
-from sb3_mdgps.baselines import PunctuatedRollingAgent
+from sb3_mdgps.agents import PunctuatedRollingAgent
 
 RESULTS = Path(__file__).parent / "results"
 SECONDS = 60.0

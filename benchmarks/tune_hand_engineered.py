@@ -1,7 +1,7 @@
 """How the hand-engineered punctuated rolling gait was tuned, and what it does, re-runnable.
 
 The gait pulls the ground face's one actuated cable to NTRT's 45 rad and relaxes it
-(:mod:`sb3_mdgps.baselines.hand_engineered`).
+(:mod:`sb3_mdgps.agents.hand_engineered`).
 
 1. Pull angle: from rest on each ring face, the face's cable pulled to 35-45 rad for 3 s, then
    relaxed for 3 s, the other cables at the reset angle (7.5 rad) or at NTRT's 0 rad: which
@@ -30,8 +30,8 @@ import envs  # noqa: F401  (registers SuperBall-v0)
 from envs.superball import geometry as g
 from envs.superball.actions import motor_angles_to_action
 from envs.superball.env import CONTROL_DT
-from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, RING_FACE_NODES, ground_ring_face
-from sb3_mdgps.baselines.hand_engineered import (
+from sb3_mdgps.agents.faces import RING_FACE_MOTORS, RING_FACE_NODES, ground_ring_face
+from sb3_mdgps.agents.hand_engineered import (
     DEFAULT_TIMING,
     GAIT_ENV_KWARGS,
     RESET_ACTION,

@@ -16,8 +16,8 @@ import numpy as np
 from PIL import Image
 
 import envs  # noqa: F401  (registers SuperBall-v0)
-from sb3_mdgps.baselines.base import OPEN_LOOP_ENV_KWARGS
-from sb3_mdgps.baselines.hand_engineered import PunctuatedRollingAgent
+from sb3_mdgps.agents.base import OPEN_LOOP_ENV_KWARGS
+from sb3_mdgps.agents.hand_engineered import PunctuatedRollingAgent
 
 
 def main() -> None:

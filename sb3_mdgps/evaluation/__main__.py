@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _record_open_loop(models: Path, name: str, seconds: float, seed: int) -> None:
-    from sb3_mdgps.baselines.open_loop import record_mean_actions
+    from sb3_mdgps.evaluation.harness import record_mean_actions
 
     spec = next((s for s in discover_specs(models) if s.name == name), None)
     if spec is None:

@@ -20,10 +20,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_mdgps.baselines.base import Agent, DoNothingAgent
-from sb3_mdgps.baselines.hand_engineered import PunctuatedRollingAgent
-from sb3_mdgps.baselines.open_loop import OpenLoopMeanAgent
-from sb3_mdgps.baselines.sb3 import load_policy_agent, load_sb3_agent
+from sb3_mdgps.agents.base import Agent, DoNothingAgent
+from sb3_mdgps.agents.hand_engineered import PunctuatedRollingAgent
+from sb3_mdgps.agents.open_loop import OpenLoopMeanAgent
+from sb3_mdgps.agents.sb3 import load_policy_agent, load_sb3_agent
+from sb3_mdgps.run_folder import RunPaths, load_run_agent
 
 #: Scenarios that vary only the sensor noise; open-loop agents have no input to perturb, so the
 #: paper reports N/A for them (Table I).
@@ -59,9 +60,6 @@ class AgentSpec:
         if self.kind == "open_loop":
             return OpenLoopMeanAgent.load(Path(self.path).with_suffix(".npz"))
         if self.kind == "zoo":
-            from sb3_mdgps.zoo.agent import load_run_agent
-            from sb3_mdgps.zoo.runs import RunPaths
-
             return load_run_agent(RunPaths(Path(self.path), self.env_id), self.checkpoint)
         if self.kind == "policy":
             return load_policy_agent(self.path)

@@ -22,7 +22,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_mdgps.baselines.base import Agent, check_agent
+from sb3_mdgps.agents.base import Agent, check_agent
+from sb3_mdgps.agents.open_loop import OpenLoopMeanAgent
 from sb3_mdgps.evaluation.results import EvalResult, TrialResult
 
 DEFAULT_ENV_ID = "SuperBall-v0"
@@ -256,3 +257,37 @@ def evaluate(
         for i in range(n_trials)
     )
     return EvalResult(trials[0].agent, trials[0].scenario, trials)
+
+
+def record_mean_actions(
+    agent: Agent,
+    scenario: Any = "normal",
+    faces: Sequence[int] = tuple(range(6)),
+    episodes_per_face: int = 3,
+    seconds: float = 60.0,
+    seed: int = 0,
+    env_id: str = "SuperBall-v0",
+) -> OpenLoopMeanAgent:
+    """Record ``agent`` (deterministic actions) under ``scenario`` and average per face: the
+    open-loop mean actions of a learned policy (paper, Sec. V.B and Table I), replayed by an
+    :class:`~sb3_mdgps.agents.open_loop.OpenLoopMeanAgent`.
+
+    Episodes differ through the seeded observation noise of the training condition; episodes
+    that end early contribute to the mean only up to their length (the shortest one sets T).
+    """
+    if episodes_per_face < 1:
+        raise ValueError(f"episodes_per_face must be >= 1, got {episodes_per_face}")
+    scen = resolve_scenario(scenario, env_id)
+    env, n_steps = make_eval_env(scen, agent, seconds)
+    sequences = {}
+    try:
+        for face in faces:
+            runs = [
+                rollout(agent, env, n_steps, trial_seed(seed, 1000 * face + e), face).actions
+                for e in range(episodes_per_face)
+            ]
+            t = min(len(r) for r in runs)
+            sequences[int(face)] = np.mean([r[:t] for r in runs], axis=0)
+    finally:
+        env.close()
+    return OpenLoopMeanAgent(sequences)

@@ -82,7 +82,7 @@ def reference_distance(spec: BenchmarkSpec) -> dict[str, Any] | None:
     """The hand-engineered gait on the benchmark's trials (SUPERball only)."""
     if spec.env not in SUPERBALL_IDS:
         return None
-    from sb3_mdgps.baselines import PunctuatedRollingAgent
+    from sb3_mdgps.agents import PunctuatedRollingAgent
 
     result = evaluate(
         PunctuatedRollingAgent(), eval_scenario(spec.env, spec.scenario),

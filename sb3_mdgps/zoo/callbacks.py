@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_mdgps.agents.base import SB3Agent
 from sb3_mdgps.evaluation import EvalScenario, evaluate
-from sb3_mdgps.zoo.agent import ZooAgent
 from sb3_mdgps.zoo.runs import RunPaths, write_then_rename
 
 #: Arrays of ``evaluations.npz``: SB3's EvalCallback names plus the harness's extras.
@@ -191,7 +191,7 @@ class HarnessEvalCallback(BaseCallback):
         t0 = time.perf_counter()
         wall = self.train_seconds()
         norm = self.model.get_vec_normalize_env()
-        agent = ZooAgent(self.model, self.env_kwargs, norm)
+        agent = SB3Agent(self.model, self.env_kwargs, norm)
         result = evaluate(
             agent, self.scenario, n_trials=self.n_trials, seconds=self.seconds, seed=self.seed,
             env_id=self.scenario.env_id,

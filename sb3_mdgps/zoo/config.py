@@ -34,8 +34,9 @@ import yaml
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_mdgps.run_folder.agent import MAKE_KWARGS
+from sb3_mdgps.run_folder.literals import LiteralError, parse_literal
 from sb3_mdgps.zoo.algos import AlgoInfo, get_algo
-from sb3_mdgps.zoo.literals import LiteralError, parse_literal
 
 #: Keys the runner interprets (rl-baselines3-zoo's names); the rest go to the algorithm.
 ZOO_KEYS = frozenset(
@@ -54,8 +55,6 @@ EXPRESSION_KEYS = frozenset(
 )
 #: Keys that accept ``"lin_<x>"`` (linear decay from x to 0 over training).
 SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf"})
-#: ``gym.make`` options that are not the env's own: kept out of an agent's env options.
-MAKE_KWARGS = frozenset({"max_episode_steps", "disable_env_checker", "order_enforce", "autoreset"})
 #: Module prefixes an ``env_wrapper`` may be imported from.
 WRAPPER_MODULES = ("gymnasium.wrappers", "stable_baselines3.common", "envs", "sb3_mdgps")
 #: Name of the entry merged under every other entry.

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import yaml
 
-from sb3_mdgps.baselines.sb3 import save_policy_agent
+from sb3_mdgps.agents.sb3 import save_policy_agent
 from sb3_mdgps.zoo.agent import load_run_agent, model_files
 from sb3_mdgps.zoo.runs import find_run
 

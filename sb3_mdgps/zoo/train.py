@@ -33,7 +33,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mdgps.evaluation import EvalScenario
 from sb3_mdgps.evaluation.harness import check_budget, resolve_scenario
-from sb3_mdgps.zoo.agent import load_model
+from sb3_mdgps.run_folder.agent import load_model
 from sb3_mdgps.zoo.callbacks import (
     BoundaryCheckpointCallback,
     HarnessEvalCallback,

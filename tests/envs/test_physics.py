@@ -696,7 +696,7 @@ def test_the_gait_on_slopes_stays_on_the_ground(terrain):
     peaks (~0.5 kN)."""
     import gymnasium as gym
 
-    from sb3_mdgps.baselines.hand_engineered import PunctuatedRollingAgent
+    from sb3_mdgps.agents.hand_engineered import PunctuatedRollingAgent
 
     agent = PunctuatedRollingAgent()
     env = gym.make("SuperBall-v0", scenario=terrain, **agent.env_kwargs).unwrapped

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_mdgps.baselines import OpenLoopMeanAgent, save_sb3_agent
-from sb3_mdgps.baselines.base import SB3Agent
+from sb3_mdgps.agents import OpenLoopMeanAgent, save_sb3_agent
+from sb3_mdgps.agents.base import SB3Agent
 from sb3_mdgps.evaluation import evaluate
 from sb3_mdgps.evaluation.agents import NOISE_SCENARIOS, discover_specs
 

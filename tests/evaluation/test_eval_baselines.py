@@ -10,7 +10,7 @@ from envs.superball.actions import motor_angles_to_action
 from envs.superball.geometry import nominal_nodes
 from envs.superball.params import NORMAL
 from envs.superball.state import MOTOR_POS, NODE_POS, STATE_DIM
-from sb3_mdgps.baselines import (
+from sb3_mdgps.agents import (
     ConstantAgent,
     DoNothingAgent,
     GaitTiming,
@@ -18,10 +18,10 @@ from sb3_mdgps.baselines import (
     PunctuatedRollingAgent,
     ground_ring_face,
     load_sb3_agent,
-    record_mean_actions,
     train_sb3,
 )
-from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, RING_FACE_NODES
+from sb3_mdgps.agents.faces import RING_FACE_MOTORS, RING_FACE_NODES
+from sb3_mdgps.evaluation import record_mean_actions
 
 
 def _rotation_to(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -166,7 +166,7 @@ def test_sb3_agent_round_trip(tmp_path):
 def test_mdgps_global_policy_loads_like_an_sb3_model(tmp_path):
     import gymnasium as gym
 
-    from sb3_mdgps.baselines import SB3Agent, save_sb3_agent
+    from sb3_mdgps.agents import SB3Agent, save_sb3_agent
     from sb3_mdgps.mdgps import MDGPS
 
     model = MDGPS(gym.make("PointMass-v0"), seed=0, device="cpu")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from eval_envs import ROLLER
 
-from sb3_mdgps.baselines import ConstantAgent
+from sb3_mdgps.agents import ConstantAgent
 from sb3_mdgps.evaluation import EvalScenario, evaluate, run_trial, trial_seed
 from sb3_mdgps.evaluation.harness import resolve_scenario
 

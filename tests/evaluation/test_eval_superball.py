@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from envs.superball.env import CONTROL_DT
-from sb3_mdgps.baselines import ConstantAgent, DoNothingAgent, PunctuatedRollingAgent
-from sb3_mdgps.baselines.faces import ground_ring_face, ring_progress
+from sb3_mdgps.agents import ConstantAgent, DoNothingAgent, PunctuatedRollingAgent
+from sb3_mdgps.agents.faces import ground_ring_face, ring_progress
 from sb3_mdgps.evaluation import evaluate
 from sb3_mdgps.evaluation.harness import rollout
 

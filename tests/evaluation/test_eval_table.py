@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from eval_envs import ROLLER
 
-from sb3_mdgps.baselines import ConstantAgent
+from sb3_mdgps.agents import ConstantAgent
 from sb3_mdgps.evaluation import AgentSpec, EvalScenario, Table, run_table
 from sb3_mdgps.evaluation.agents import discover_specs
 from sb3_mdgps.evaluation.paper import paper_value

@@ -205,7 +205,7 @@ def test_ppo_resume_restores_the_normalisation_statistics(tmp_path):
 
 
 def test_exported_mdgps_policy_acts_as_the_model(tmp_path):
-    from sb3_mdgps.baselines.sb3 import load_policy_agent
+    from sb3_mdgps.agents.sb3 import load_policy_agent
     from sb3_mdgps.zoo.export import export_run_policy
 
     paths = train(_opts(tmp_path, "mdgps", n_timesteps=120, seed=0,

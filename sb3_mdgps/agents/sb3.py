@@ -1,13 +1,16 @@
-"""PPO and SAC from stable-baselines3 on SuperBall-v0 (model-free baselines).
+"""Saved stable-baselines3 models as agents: PPO and SAC on SuperBall-v0 (the model-free
+baselines), and any saved policy of PPO, SAC or MDGPS with its observation normaliser.
 
 :func:`train_sb3` trains one on the env with given options and saves ``<path>.zip`` with a
 ``<path>.json`` beside it naming the algorithm and the env options, which
-:func:`load_sb3_agent` reads back into an :class:`~sb3_mdgps.baselines.base.SB3Agent`.
+:func:`load_sb3_agent` reads back into an :class:`~sb3_mdgps.agents.base.SB3Agent`;
+:func:`save_policy_agent` / :func:`load_policy_agent` do the same for the policy alone.
 """
 
 from __future__ import annotations
 
 import json
+import pickle
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
@@ -15,13 +18,13 @@ from typing import Any
 
 import gymnasium as gym
 
-from sb3_mdgps.baselines.base import SB3Agent
+from sb3_mdgps.agents.base import SB3Agent
 
 #: Algorithms :func:`train_sb3` offers (SB3 class names, lower case).
 ALGOS = ("ppo", "sac")
 
 
-def _algo_class(algo: str) -> type:
+def algo_class(algo: str) -> type:
     """SB3 algorithm class by name; "mdgps" is this package's (saved with SB3's format)."""
     if algo == "mdgps":
         import sb3_mdgps.mdgps as mdgps
@@ -49,7 +52,7 @@ def train_sb3(
     """Train ``algo`` ("ppo" or "sac") for ``total_timesteps`` env steps; save if asked."""
     if total_timesteps < 1:
         raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}")
-    cls = _algo_class(algo)
+    cls = algo_class(algo)
     kwargs = dict(env_kwargs or {})
     env = gym.make(env_id, **kwargs)
     try:
@@ -103,13 +106,13 @@ def load_sb3_agent(path: str | Path) -> SB3Agent:
     """Load an agent saved by :func:`save_sb3_agent` (``path`` with or without suffix)."""
     path = Path(path).with_suffix("")
     meta = _read_description(path, "model")
-    model = _algo_class(meta["algo"]).load(path.with_suffix(".zip"), device="cpu")
+    model = algo_class(meta["algo"]).load(path.with_suffix(".zip"), device="cpu")
     return SB3Agent(model, meta.get("env_kwargs", {}))
 
 
 def _policy_alias(algo: str, policy: Any) -> str:
     """The name under which ``algo`` knows ``policy``'s class (``"MlpPolicy"``, ...)."""
-    aliases = getattr(_algo_class(algo), "policy_aliases", {})
+    aliases = getattr(algo_class(algo), "policy_aliases", {})
     for name, cls in aliases.items():
         if type(policy) is cls:
             return name
@@ -147,13 +150,24 @@ def save_policy_agent(
     return _write_description(path, meta)
 
 
+def load_vecnormalize(path: Path) -> Any:
+    """VecNormalize statistics saved by SB3, without an env behind them (only for
+    ``normalize_obs``)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    with open(path, "rb") as f:
+        stats = pickle.load(f)
+    if not isinstance(stats, VecNormalize):
+        raise TypeError(f"{path} holds {type(stats).__name__}, not VecNormalize statistics")
+    stats.training = False
+    return stats
+
+
 def load_policy_agent(path: str | Path) -> SB3Agent:
     """Load an agent saved by :func:`save_policy_agent` (``path`` with or without suffix)."""
-    from sb3_mdgps.zoo.agent import ZooAgent, load_vecnormalize
-
     path = Path(path).with_suffix("")
     meta = _read_description(path, "policy")
-    aliases = getattr(_algo_class(meta["algo"]), "policy_aliases", {})
+    aliases = getattr(algo_class(meta["algo"]), "policy_aliases", {})
     if meta.get("policy") not in aliases:
         raise ValueError(f"{path.with_suffix('.json')}: policy {meta.get('policy')!r} is none of "
                          f"{meta['algo']}'s policy aliases ({', '.join(aliases)})")
@@ -162,4 +176,4 @@ def load_policy_agent(path: str | Path) -> SB3Agent:
     normalizer = None
     if meta.get("obs_normalizer"):
         normalizer = load_vecnormalize(path.with_name(path.name + "_vecnormalize.pkl"))
-    return ZooAgent(policy, meta.get("env_kwargs", {}), normalizer)
+    return SB3Agent(policy, meta.get("env_kwargs", {}), normalizer)

@@ -1,5 +1,5 @@
 """Train a stable-baselines3 baseline on SuperBall-v0 under the training conditions:
-``python -m sb3_mdgps.baselines --algo ppo --steps 100000 --out models/ppo_full``.
+``python -m sb3_mdgps.agents --algo ppo --steps 100000 --out models/ppo_full``.
 
 Writes ``<out>.zip`` and ``<out>.json`` (read by :mod:`sb3_mdgps.evaluation`).
 """
@@ -11,12 +11,12 @@ from pathlib import Path
 
 import torch
 
-from sb3_mdgps.baselines.sb3 import ALGOS, train_sb3
+from sb3_mdgps.agents.sb3 import ALGOS, train_sb3
 
 
 def main(argv: list[str] | None = None) -> None:
     """Train and save one SB3 baseline on SuperBall-v0."""
-    p = argparse.ArgumentParser(prog="python -m sb3_mdgps.baselines", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m sb3_mdgps.agents", description=__doc__)
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--steps", type=int, required=True, help="env steps to train for")
     p.add_argument("--out", type=Path, required=True, help="model path without suffix")

@@ -6,7 +6,7 @@ import numpy as np
 
 from envs.superball.geometry import N_NODES, RING_FACES
 from envs.superball.state import NODE_POS, STATE_DIM
-from sb3_mdgps.baselines.base import AgentState, batch_observation, episode_starts
+from sb3_mdgps.agents.base import AgentState, batch_observation, episode_starts
 
 #: (6, 3) node indices of the ring faces, in :data:`geometry.RING_FACES` (rolling) order.
 RING_FACE_NODES: np.ndarray = np.array([nodes for nodes, _ in RING_FACES], dtype=np.int64)

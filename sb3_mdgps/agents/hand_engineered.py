@@ -30,11 +30,11 @@ from envs.superball.actions import motor_angles_to_action
 from envs.superball.env import CONTROL_DT
 from envs.superball.geometry import N_ACTUATED
 from envs.superball.params import NORMAL
-from sb3_mdgps.baselines.base import (
+from sb3_mdgps.agents.base import (
     OPEN_LOOP_ENV_KWARGS,
     AgentState,
 )
-from sb3_mdgps.baselines.faces import RING_FACE_MOTORS, face_clock
+from sb3_mdgps.agents.faces import RING_FACE_MOTORS, face_clock
 
 #: The reset motor angle (7.5 rad) as an action of the motor range (0-45 rad): about -0.667.
 RESET_ACTION: float = float(motor_angles_to_action(

@@ -124,13 +124,21 @@ class DoNothingAgent:
 
 
 class SB3Agent:
-    """A trained stable-baselines3 model with the env options it was trained with."""
+    """A trained stable-baselines3 model with the env options it was trained with, seeing
+    observations as in training: through ``obs_normalizer`` (SB3's ``VecNormalize``
+    statistics, read without being updated) if the model was trained on normalised ones."""
 
-    def __init__(self, model: Any, env_kwargs: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        model: Any,
+        env_kwargs: Mapping[str, Any] | None = None,
+        obs_normalizer: Any | None = None,
+    ) -> None:
         if not callable(getattr(model, "predict", None)):
             raise TypeError(f"model {model!r} has no predict method")
         self.model = model
         self.env_kwargs: dict[str, Any] = dict(env_kwargs or {})
+        self.obs_normalizer = obs_normalizer
 
     def predict(
         self,
@@ -139,6 +147,9 @@ class SB3Agent:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, AgentState]:
+        if self.obs_normalizer is not None:
+            # normalize_obs reads the running statistics without updating them
+            observation = self.obs_normalizer.normalize_obs(observation)
         return self.model.predict(
             observation, state=state, episode_start=episode_start, deterministic=deterministic
         )

@@ -2,8 +2,9 @@
 Actions from Best Learned Policy").
 
 The trained policy is run closed-loop under the training conditions for several episodes from
-each ring face; the controller then replays, from the same face, the mean over those episodes
-of the action at each control step. It ignores every observation except the first one, which
+each ring face (:func:`sb3_mdgps.evaluation.record_mean_actions`, with the harness that runs
+policies); the controller then replays, from the same face, the mean over those episodes of
+the action at each control step. It ignores every observation except the first one, which
 it reads (96-D state, ``observation_mode="state"``) only to find the start face; past the end
 of the recording it repeats the sequence from the start.
 """
@@ -11,18 +12,17 @@ of the recording it repeats the sequence from the start.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_mdgps.baselines.base import (
+from sb3_mdgps.agents.base import (
     OPEN_LOOP_ENV_KWARGS,
-    Agent,
     AgentState,
 )
-from sb3_mdgps.baselines.faces import face_clock
+from sb3_mdgps.agents.faces import face_clock
 
 
 class OpenLoopMeanAgent:
@@ -74,37 +74,3 @@ class OpenLoopMeanAgent:
         """Read sequences written by :meth:`save` (``path`` with or without suffix)."""
         with np.load(Path(path).with_suffix(".npz")) as data:
             return cls({int(k.removeprefix("face_")): data[k] for k in data.files})
-
-
-def record_mean_actions(
-    agent: Agent,
-    scenario: Any = "normal",
-    faces: Sequence[int] = tuple(range(6)),
-    episodes_per_face: int = 3,
-    seconds: float = 60.0,
-    seed: int = 0,
-    env_id: str = "SuperBall-v0",
-) -> OpenLoopMeanAgent:
-    """Record ``agent`` (deterministic actions) under ``scenario`` and average per face.
-
-    Episodes differ through the seeded observation noise of the training condition; episodes
-    that end early contribute to the mean only up to their length (the shortest one sets T).
-    """
-    from sb3_mdgps.evaluation.harness import make_eval_env, resolve_scenario, rollout, trial_seed
-
-    if episodes_per_face < 1:
-        raise ValueError(f"episodes_per_face must be >= 1, got {episodes_per_face}")
-    scen = resolve_scenario(scenario, env_id)
-    env, n_steps = make_eval_env(scen, agent, seconds)
-    sequences = {}
-    try:
-        for face in faces:
-            runs = [
-                rollout(agent, env, n_steps, trial_seed(seed, 1000 * face + e), face).actions
-                for e in range(episodes_per_face)
-            ]
-            t = min(len(r) for r in runs)
-            sequences[int(face)] = np.mean([r[:t] for r in runs], axis=0)
-    finally:
-        env.close()
-    return OpenLoopMeanAgent(sequences)
