@@ -11,7 +11,9 @@ from sb3_mdgps.agents.base import (
     ConstantAgent,
     DoNothingAgent,
     SB3Agent,
+    as_agent,
     check_agent,
+    model_env_kwargs,
 )
 from sb3_mdgps.agents.faces import ground_ring_face
 from sb3_mdgps.agents.hand_engineered import DEFAULT_TIMING, GaitTiming, PunctuatedRollingAgent
@@ -30,7 +32,9 @@ __all__ = [
     "ConstantAgent",
     "DoNothingAgent",
     "SB3Agent",
+    "as_agent",
     "check_agent",
+    "model_env_kwargs",
     "ground_ring_face",
     "GaitTiming",
     "DEFAULT_TIMING",

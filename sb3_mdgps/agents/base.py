@@ -1,9 +1,11 @@
 """The agent interface every controller of the evaluation harness implements.
 
 An *agent* is anything with stable-baselines3's ``predict(observation, state=None,
-episode_start=None, deterministic=True) -> (actions, state)`` and an ``env_kwargs`` mapping
-naming the environment options it needs (for example ``{"observation_mode": "state"}``).
-The harness builds each trial's env from the scenario's options plus the agent's.
+episode_start=None, deterministic=True) -> (actions, state)`` and, optionally, an
+``env_kwargs`` mapping naming the environment options it needs (for example
+``{"observation_mode": "state"}``).  The harness builds each trial's env from the scenario's
+options plus the agent's; :func:`as_agent` gives an object without ``env_kwargs`` (a PPO, SAC
+or MDGPS model as ``.load`` returns it) the options of :func:`model_env_kwargs`.
 
 Open-loop controllers keep their clock in SB3's recurrent ``state`` (one row per env), never
 in the object, so one agent serves any number of envs and a trial depends only on its inputs.
@@ -18,6 +20,7 @@ import numpy as np
 
 from envs.superball.actions import motor_angles_to_action
 from envs.superball.params import NORMAL, SuperBallParams
+from envs.superball.sensors import OBSERVATION_DIMS
 from envs.superball.state import MOTOR_POS, STATE_DIM
 
 AgentState = tuple[np.ndarray, ...] | None
@@ -155,6 +158,29 @@ class SB3Agent:
         )
 
 
+#: The env whose observation mode :func:`model_env_kwargs` reads off a model.
+SUPERBALL_ID = "SuperBall-v0"
+
+
+def model_env_kwargs(model: Any, env_id: str = SUPERBALL_ID) -> dict[str, Any]:
+    """The env options a model without ``env_kwargs`` gets: none, except that on SuperBall-v0
+    a model whose observation space fits exactly one ``observation_mode`` gets that mode (a
+    space that fits none is an error naming the shapes)."""
+    space = getattr(model, "observation_space", None)
+    shape = getattr(space, "shape", None)
+    if env_id != SUPERBALL_ID or shape is None:
+        return {}
+    shape = tuple(shape)
+    fits = [mode for mode, dim in OBSERVATION_DIMS.items() if shape == (dim,)]
+    if not fits:
+        modes = ", ".join(f"{mode} ({dim},)" for mode, dim in OBSERVATION_DIMS.items())
+        raise ValueError(
+            f"{type(model).__name__}'s observation space has shape {shape}, which fits none of "
+            f"{env_id}'s observation modes: {modes}"
+        )
+    return {"observation_mode": fits[0]} if len(fits) == 1 else {}
+
+
 def check_agent(agent: object) -> Agent:
     """Return ``agent`` if it implements :class:`Agent`, else raise naming what is missing."""
     missing = [
@@ -168,3 +194,18 @@ def check_agent(agent: object) -> Agent:
     if missing:
         raise TypeError(f"{type(agent).__name__} is not an agent: missing {', '.join(missing)}")
     return agent  # type: ignore[return-value]
+
+
+def as_agent(agent: object, env_id: str = SUPERBALL_ID) -> Agent:
+    """``agent`` itself if it is an :class:`Agent`; an object with SB3's ``predict`` but no
+    ``env_kwargs`` (a PPO/SAC/MDGPS model as ``.load`` returns it) wrapped in an
+    :class:`SB3Agent` with the env options of :func:`model_env_kwargs`; else a ``TypeError``
+    naming what is missing."""
+    if callable(getattr(agent, "predict", None)) and not hasattr(agent, "env_kwargs"):
+        return SB3Agent(agent, model_env_kwargs(agent, env_id))
+    if not callable(getattr(agent, "predict", None)):
+        raise TypeError(
+            f"{type(agent).__name__} is not an agent: missing predict (an agent has SB3's "
+            "predict and may name the env options it needs in env_kwargs)"
+        )
+    return check_agent(agent)

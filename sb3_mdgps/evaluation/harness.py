@@ -1,5 +1,10 @@
 """The evaluation harness: run an agent for a fixed time and measure how far it rolls.
 
+An agent is anything with stable-baselines3's ``predict``: one of :mod:`sb3_mdgps.agents`, or
+a PPO/SAC/MDGPS model as ``.load`` returns it, which gets the env options of
+:func:`sb3_mdgps.agents.model_env_kwargs` (none; on SuperBall-v0 the observation mode its
+observation space fits).
+
 Protocol of the paper's Table I: five trials of 60 s, distance in metres. Trial ``i`` of
 ``evaluate(..., seed=s)`` starts on ring face ``faces[i % len(faces)]`` with the seed
 :func:`trial_seed` ``(s, i)``, so a trial's result depends only on (agent, scenario, s, i), never
@@ -22,7 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_mdgps.agents.base import Agent, check_agent
+from sb3_mdgps.agents.base import Agent, as_agent
 from sb3_mdgps.agents.open_loop import OpenLoopMeanAgent
 from sb3_mdgps.evaluation.results import EvalResult, TrialResult
 
@@ -190,7 +195,7 @@ def _default_faces(env: gym.Env) -> Sequence[int | None]:
 
 
 def run_trial(
-    agent: Agent,
+    agent: Agent | Any,
     scenario: str | EvalScenario | Any,
     trial: int,
     seconds: float = 60.0,
@@ -201,8 +206,9 @@ def run_trial(
     env_id: str = DEFAULT_ENV_ID,
 ) -> TrialResult:
     """Run trial ``trial`` of :func:`evaluate` on its own (what the table's workers call)."""
-    agent = check_agent(agent)
     scen = resolve_scenario(scenario, env_id)
+    agent_name = agent_name or type(agent).__name__
+    agent = as_agent(agent, scen.env_id)
     env, n_steps = make_eval_env(scen, agent, seconds)
     try:
         face_list = list(faces) if faces is not None else _default_faces(env)
@@ -221,7 +227,7 @@ def run_trial(
     disp = run.com_path[-1, :2] - run.com_path[0, :2]
     speeds = np.linalg.norm(np.diff(run.com_path, axis=0), axis=1) / dt
     return TrialResult(
-        agent=agent_name or type(agent).__name__,
+        agent=agent_name,
         scenario=scen.name,
         trial=trial,
         seed=s,
@@ -236,7 +242,7 @@ def run_trial(
 
 
 def evaluate(
-    agent: Agent,
+    agent: Agent | Any,
     scenario: str | EvalScenario | Any = "normal",
     n_trials: int = 5,
     seconds: float = 60.0,
@@ -260,7 +266,7 @@ def evaluate(
 
 
 def record_mean_actions(
-    agent: Agent,
+    agent: Agent | Any,
     scenario: Any = "normal",
     faces: Sequence[int] = tuple(range(6)),
     episodes_per_face: int = 3,
@@ -278,6 +284,7 @@ def record_mean_actions(
     if episodes_per_face < 1:
         raise ValueError(f"episodes_per_face must be >= 1, got {episodes_per_face}")
     scen = resolve_scenario(scenario, env_id)
+    agent = as_agent(agent, scen.env_id)
     env, n_steps = make_eval_env(scen, agent, seconds)
     sequences = {}
     try:

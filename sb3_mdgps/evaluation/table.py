@@ -1,7 +1,8 @@
 """The agents x scenarios runner of Table I, and its Markdown / CSV / JSON writers.
 
 Every (agent, scenario, trial) is one job. A job builds its agent from an
-:class:`~sb3_mdgps.evaluation.agents.AgentSpec` and its env from scratch and runs
+:class:`~sb3_mdgps.evaluation.agents.AgentSpec` (or takes an agent object given to the
+runner, which each worker process receives once) and its env from scratch and runs
 :func:`~sb3_mdgps.evaluation.harness.run_trial`, whose seed depends only on (seed, trial), so
 the table is the same for any number of worker processes.
 """
@@ -9,10 +10,11 @@ the table is the same for any number of worker processes.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -29,18 +31,29 @@ from sb3_mdgps.evaluation.results import EvalResult, TrialResult
 
 @dataclass(frozen=True)
 class Job:
-    """One trial of the table, as a worker process receives it (picklable)."""
+    """One trial of the table, as a worker process receives it (picklable); ``spec`` None:
+    the agent object given to the runner under ``name``."""
 
-    spec: AgentSpec
+    spec: AgentSpec | None
     scenario: str | EvalScenario
     trial: int
     seconds: float
     seed: int
     env_id: str
+    name: str = ""
+
+
+#: Agent objects given to :func:`run_table`, by name (set in each worker process once).
+_OBJECTS: dict[str, Any] = {}
+
+
+def _set_objects(objects: Mapping[str, Any]) -> None:
+    _OBJECTS.clear()
+    _OBJECTS.update(objects)
 
 
 def _run_job(job: Job) -> TrialResult:
-    agent = job.spec.build()
+    agent = job.spec.build() if job.spec is not None else _OBJECTS[job.name]
     if "torch" in sys.modules:  # a network agent: one core per worker process
         sys.modules["torch"].set_num_threads(1)
     return run_trial(
@@ -49,9 +62,26 @@ def _run_job(job: Job) -> TrialResult:
         job.trial,
         seconds=job.seconds,
         seed=job.seed,
-        agent_name=job.spec.name,
+        agent_name=job.spec.name if job.spec is not None else job.name,
         env_id=job.env_id,
     )
+
+
+def _entries(
+    agents: Sequence[AgentSpec] | Mapping[str, Any],
+) -> tuple[list[tuple[str, AgentSpec | None, tuple[str, ...]]], dict[str, Any]]:
+    """(name, spec or None, scenarios skipped) per agent, and the agent objects by name."""
+    if not isinstance(agents, Mapping):
+        return [(s.name, s, tuple(s.skip)) for s in agents], {}
+    entries, objects = [], {}
+    for name, agent in agents.items():
+        if isinstance(agent, AgentSpec):
+            spec = dataclasses.replace(agent, name=name)
+            entries.append((name, spec, tuple(spec.skip)))
+        else:
+            entries.append((name, None, ()))
+            objects[name] = agent
+    return entries, objects
 
 
 def _cell_text(cell: EvalResult | None) -> str:
@@ -182,7 +212,7 @@ class Table:
 
 
 def run_table(
-    specs: Sequence[AgentSpec],
+    specs: Sequence[AgentSpec] | Mapping[str, Any],
     scenarios: Sequence[str | EvalScenario],
     n_trials: int = 5,
     seconds: float = 60.0,
@@ -191,17 +221,27 @@ def run_table(
     progress: bool = True,
     env_id: str = DEFAULT_ENV_ID,
 ) -> Table:
-    """Evaluate every agent on every scenario it does not skip, ``workers`` processes wide."""
+    """Evaluate every agent on every scenario it does not skip, ``workers`` processes wide.
+
+    ``specs``: the agents' specs (:class:`~sb3_mdgps.evaluation.agents.AgentSpec`), or a
+    mapping of table names to specs or to agents themselves: anything
+    :func:`~sb3_mdgps.evaluation.harness.evaluate` takes, such as ``PPO.load(path)`` (with
+    ``workers`` > 1 each worker process receives a pickled copy once).
+    """
     if n_trials < 1 or workers < 1:
         raise ValueError(f"n_trials and workers must be >= 1, got {n_trials} and {workers}")
-    names = [s.name for s in specs]
-    if len(set(names)) != len(names):
-        raise ValueError(f"agent names must be unique, got {names}")
+    if isinstance(specs, Mapping):
+        names = list(specs)
+    else:
+        names = [s.name for s in specs]
+        if len(set(names)) != len(names):
+            raise ValueError(f"agent names must be unique, got {names}")
+    entries, objects = _entries(specs)
     jobs = [
-        Job(spec, scenario, trial, seconds, seed, env_id)
-        for spec in specs
+        Job(spec, scenario, trial, seconds, seed, env_id, name)
+        for name, spec, skip in entries
         for scenario in scenarios
-        if (scenario if isinstance(scenario, str) else scenario.name) not in spec.skip
+        if (scenario if isinstance(scenario, str) else scenario.name) not in skip
         for trial in range(n_trials)
     ]
     from tqdm.auto import tqdm
@@ -210,12 +250,17 @@ def run_table(
     results: list[TrialResult] = []
     try:
         if workers == 1:
-            for job in jobs:
-                results.append(_run_job(job))
-                bar.update()
+            _set_objects(objects)
+            try:
+                for job in jobs:
+                    results.append(_run_job(job))
+                    bar.update()
+            finally:
+                _set_objects({})
         else:
             # spawn: each worker starts clean (no inherited simulator or torch thread state)
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                     initializer=_set_objects, initargs=(objects,)) as pool:
                 for future in as_completed([pool.submit(_run_job, job) for job in jobs]):
                     results.append(future.result())
                     bar.update()
