@@ -136,6 +136,10 @@ class HarnessEvalCallback(BaseCallback):
         ``best_model.zip``; None saves nothing.
     :param stopped: whether training was stopped on a signal: then the end of training
         skips its evaluation (minutes on SUPERball), which a resumed run takes at its start.
+    :param on_evaluation: called after each evaluation with the env steps and the mean
+        distance (m); when it returns False, training stops at the next env step (the model
+        is saved as at a normal end, and the end of training takes no further evaluation).
+        The hyperparameter search reports to its pruner this way.
     """
 
     def __init__(
@@ -151,9 +155,13 @@ class HarnessEvalCallback(BaseCallback):
         best_model: Path | None = None,
         verbose: int = 0,
         stopped: Callable[[], bool] | None = None,
+        on_evaluation: Callable[[int, float], bool] | None = None,
     ) -> None:
         super().__init__(verbose)
         self.stopped = stopped or (lambda: False)
+        self.on_evaluation = on_evaluation
+        #: Whether ``on_evaluation`` asked to stop training.
+        self.stop_requested = False
         if eval_freq < 1:
             raise ValueError(f"eval_freq must be >= 1, got {eval_freq}")
         self.eval_freq = int(eval_freq)
@@ -214,6 +222,8 @@ class HarnessEvalCallback(BaseCallback):
         self.logger.record("eval/distance_std", std)
         if self.verbose:
             print(f"eval at {self.num_timesteps} steps: distance {mean:.3f} +- {std:.3f} m")
+        if self.on_evaluation is not None and self.on_evaluation(self.num_timesteps, mean) is False:
+            self.stop_requested = True
 
     def _save_best(self, norm: Any) -> None:
         # the statistics first and the model last, each renamed into place, so a crash never
@@ -228,8 +238,8 @@ class HarnessEvalCallback(BaseCallback):
             self.run_evaluation()
 
     def _on_step(self) -> bool:
-        return True
+        return not self.stop_requested
 
     def _on_training_end(self) -> None:
-        if self.last_step < self.num_timesteps and not self.stopped():
+        if self.last_step < self.num_timesteps and not (self.stopped() or self.stop_requested):
             self.run_evaluation()

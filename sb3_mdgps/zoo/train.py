@@ -18,7 +18,7 @@ import dataclasses
 import shutil
 import signal
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -237,7 +237,11 @@ def build_model(config: RunConfig, venv: VecEnv, options: TrainOptions) -> BaseA
 
 
 def _callbacks(
-    paths: RunPaths, config: RunConfig, options: TrainOptions, history: dict | None
+    paths: RunPaths,
+    config: RunConfig,
+    options: TrainOptions,
+    history: dict | None,
+    on_evaluation: Callable[[int, float], bool] | None = None,
 ) -> list[BaseCallback]:
     """The checkpoints first (their callback also stops training on a signal)."""
     checkpoint = BoundaryCheckpointCallback(options.save_freq or 0, paths,
@@ -251,6 +255,7 @@ def _callbacks(
                 agent_env_kwargs(config), options.eval_trials, options.eval_seconds,
                 options.eval_seed, history=history, best_model=paths.best_model,
                 verbose=options.verbose, stopped=lambda: checkpoint.stop_reason is not None,
+                on_evaluation=on_evaluation,
             )
         )
     return out
@@ -297,9 +302,14 @@ def probe_env(config: RunConfig) -> None:
     env.close()
 
 
-def train(options: TrainOptions, extra_callbacks: Sequence[BaseCallback] = ()) -> RunPaths:
+def train(
+    options: TrainOptions,
+    extra_callbacks: Sequence[BaseCallback] = (),
+    on_evaluation: Callable[[int, float], bool] | None = None,
+) -> RunPaths:
     """A fresh run; returns its folder.  Raises :class:`TrainingInterrupted` after saving
-    when a signal stopped it."""
+    when a signal stopped it.  ``on_evaluation`` (with ``eval_freq``): see
+    :class:`~sb3_mdgps.zoo.callbacks.HarnessEvalCallback`."""
     options.check()
     config = build_config(
         options.algo, options.env, options.conf, options.variant, options.hyperparams,
@@ -324,7 +334,8 @@ def train(options: TrainOptions, extra_callbacks: Sequence[BaseCallback] = ()) -
             write_text(paths.config, yaml.safe_dump(config.raw, sort_keys=True))
             write_text(paths.args, yaml.safe_dump(options.to_yaml(), sort_keys=True))
             open_monitor_logs(venv, paths.monitor)
-            callbacks = _callbacks(paths, config, options, None) + list(extra_callbacks)
+            callbacks = (_callbacks(paths, config, options, None, on_evaluation)
+                         + list(extra_callbacks))
             _learn(model, paths, config, options, callbacks, resume=False)
         finally:
             venv.close()
