@@ -12,9 +12,13 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sb3_mdgps.zoo.config import EXPRESSION_KEYS, ConfigError
 from sb3_mdgps.zoo.literals import LiteralError, parse_key_values
+
+if TYPE_CHECKING:
+    from sb3_mdgps.zoo.train import TrainOptions
 
 
 def _train_parser(sub: argparse._SubParsersAction) -> None:
@@ -47,6 +51,38 @@ def _train_parser(sub: argparse._SubParsersAction) -> None:
                    "with the run's saved config.yml and args.yml (only -n may raise the budget)")
     p.add_argument("--exp-id", type=int, default=0, help="run id for --resume (0: latest)")
     _add_threads(p, "the run's own (--resume), else 1")
+    _add_optimize(p)
+
+
+def _add_optimize(p: argparse.ArgumentParser) -> None:
+    """rl-baselines3-zoo's hyperparameter search options (see :mod:`.optimize`)."""
+    g = p.add_argument_group(
+        "hyperparameter search (-optimize)",
+        "each trial trains -n env steps with harness evaluations (--eval-trials, "
+        "--eval-seconds, ...) reported to the pruner; the study goes to LOGDIR/optimize/STUDY",
+    )
+    g.add_argument("-optimize", "--optimize-hyperparameters", dest="optimize",
+                   action="store_true", help="search hyperparameters with Optuna")
+    g.add_argument("--n-trials", type=int, default=500,
+                   help="trials of this command, all its --n-jobs workers together")
+    g.add_argument("--n-jobs", type=int, default=1, help="worker processes")
+    g.add_argument("--sampler", default="tpe", choices=["random", "tpe"])
+    g.add_argument("--pruner", default="median", choices=["halving", "median", "none"])
+    g.add_argument("--n-startup-trials", type=int, default=10,
+                   help="random trials before TPE, and trials before the median pruner prunes")
+    g.add_argument("--n-evaluations", type=int, default=None,
+                   help="evaluations per trial, every n_timesteps // N env steps (default: one "
+                   "per 25,000 steps, at least one)")
+    g.add_argument("--storage", default=None,
+                   help="Optuna storage URL (sqlite:///f.db, postgresql://...) or journal file "
+                   "(PATH.log) shared by processes and machines (default: SQLite in the "
+                   "study's folder)")
+    g.add_argument("--study-name", default=None, help="default: ALGO_ENV[_VARIANT]")
+    g.add_argument("--max-total-trials", type=int, default=None,
+                   help="stop once the study has this many trials (complete, pruned or "
+                   "running, on every worker and machine)")
+    g.add_argument("--search-space", default=None,
+                   help="search space (sb3_mdgps/zoo/search_spaces.py; default: the algo's)")
 
 
 def _add_threads(p: argparse.ArgumentParser, default: str) -> None:
@@ -150,25 +186,47 @@ def _pairs(items: list[str] | None, option: str) -> dict[str, str]:
     return dict(_pair(item, option) for item in items or [])
 
 
-def _train(args: argparse.Namespace) -> int:
-    from sb3_mdgps.zoo.train import DEFAULT_THREADS, TrainOptions, resume, train
+def _train_options(args: argparse.Namespace) -> TrainOptions:
+    from sb3_mdgps.zoo.train import DEFAULT_THREADS, TrainOptions
 
+    return TrainOptions(
+        algo=args.algo, env=args.env, conf=args.conf, variant=args.variant,
+        n_timesteps=args.n_timesteps, seed=args.seed, log_folder=args.log_folder,
+        env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
+        hyperparams=_hyperparams(args.hyperparams), eval_freq=args.eval_freq,
+        eval_trials=args.eval_trials, eval_seconds=args.eval_seconds,
+        eval_seed=args.eval_seed, eval_scenario=args.eval_scenario,
+        save_freq=args.save_freq, vec_env=args.vec_env, device=args.device,
+        verbose=args.verbose,
+        threads=DEFAULT_THREADS if args.threads is None else args.threads,
+    )
+
+
+def _optimize(args: argparse.Namespace) -> int:
+    from sb3_mdgps.zoo.optimize import StudyOptions, run_study
+
+    if args.resume:
+        raise ConfigError("--resume continues one run; to continue a study, run the same "
+                          "-optimize command again (same --study-name and --storage)")
+    report = run_study(StudyOptions(
+        train=_train_options(args), n_trials=args.n_trials, n_jobs=args.n_jobs,
+        sampler=args.sampler, pruner=args.pruner, n_startup_trials=args.n_startup_trials,
+        n_evaluations=args.n_evaluations, storage=args.storage, study_name=args.study_name,
+        max_total_trials=args.max_total_trials, search_space=args.search_space,
+    ))
+    return report.exit_code
+
+
+def _train(args: argparse.Namespace) -> int:
+    from sb3_mdgps.zoo.train import resume, train
+
+    if args.optimize:
+        return _optimize(args)
     if args.resume:
         paths = resume(args.log_folder, args.algo, args.env, args.exp_id, args.n_timesteps,
                        threads=args.threads)
     else:
-        options = TrainOptions(
-            algo=args.algo, env=args.env, conf=args.conf, variant=args.variant,
-            n_timesteps=args.n_timesteps, seed=args.seed, log_folder=args.log_folder,
-            env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
-            hyperparams=_hyperparams(args.hyperparams), eval_freq=args.eval_freq,
-            eval_trials=args.eval_trials, eval_seconds=args.eval_seconds,
-            eval_seed=args.eval_seed, eval_scenario=args.eval_scenario,
-            save_freq=args.save_freq, vec_env=args.vec_env, device=args.device,
-            verbose=args.verbose,
-            threads=DEFAULT_THREADS if args.threads is None else args.threads,
-        )
-        paths = train(options)
+        paths = train(_train_options(args))
     print(f"run folder: {paths.root}")
     return 0
 
