@@ -1,5 +1,7 @@
 # MDGPS (sb3_mdgps.MDGPS) hyperparameters in rl-baselines3-zoo's format.
 # Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
+# Each env entry is complete on its own (it names its policy), so the file also works in
+# rl-baselines3-zoo, which reads the env's entry alone (README: rl-baselines3-zoo).
 # MDGPS samples through the gymnasium envs themselves: normalize must be false (the global
 # policy normalises its own inputs, frozen after the first S-step).  n_envs: N runs each
 # iteration's samples, dynamics fits and C-steps on N worker processes, one env each, with
@@ -15,6 +17,7 @@ default:
 # Segment 2 starts after 5 iterations, so 35 iterations sample
 # 5 x (6 x 15 x 50) + 30 x (6 x 15 x 100) = 292,500 env steps.
 SuperBall-v0:
+  policy: MlpPolicy
   n_timesteps: 292500
   n_samples: 15
   segment_steps: 50
@@ -103,6 +106,7 @@ SuperBall-v0/quick:
 
 # The toy point mass: exact LQR solution known (envs/point_mass.py).
 PointMass-v0:
+  policy: MlpPolicy
   n_timesteps: 2400
   n_samples: 3
   segment_steps: 20

@@ -1,5 +1,7 @@
 # PPO (stable-baselines3) hyperparameters in rl-baselines3-zoo's format.
 # Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
+# Each env entry is complete on its own (it names its policy), so the file also works in
+# rl-baselines3-zoo, which reads the env's entry alone (README: rl-baselines3-zoo).
 
 default:
   policy: MlpPolicy
@@ -10,6 +12,7 @@ default:
 # normalised observations and rewards, the paper's 3 x 64 network for the actor, and a low
 # initial action std (log std -1): with std 1 around 0 the 12 cables mostly cancel out.
 SuperBall-v0:
+  policy: MlpPolicy
   n_timesteps: !!float 1e6
   n_envs: 4
   normalize: "dict(norm_obs=True, norm_reward=True, gamma=0.99)"
@@ -43,6 +46,7 @@ SuperBall-v0/quick:
   batch_size: 100
 
 PointMass-v0:
+  policy: MlpPolicy
   n_timesteps: 2048
   n_steps: 256
   batch_size: 64

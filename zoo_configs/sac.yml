@@ -1,5 +1,7 @@
 # SAC (stable-baselines3) hyperparameters in rl-baselines3-zoo's format.
 # Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
+# Each env entry is complete on its own (it names its policy), so the file also works in
+# rl-baselines3-zoo, which reads the env's entry alone (README: rl-baselines3-zoo).
 
 default:
   policy: MlpPolicy
@@ -8,6 +10,7 @@ default:
 # SuperBall-v0: rewards are normalised (they are about 0.01 m a step, small against the
 # entropy bonus), 3 x 64 networks as the paper's policy, one gradient step per env step.
 SuperBall-v0:
+  policy: MlpPolicy
   n_timesteps: !!float 1e6
   normalize: "dict(norm_obs=True, norm_reward=True, gamma=0.99)"
   buffer_size: 300000
@@ -39,6 +42,7 @@ SuperBall-v0/quick:
   learning_starts: 500
 
 PointMass-v0:
+  policy: MlpPolicy
   n_timesteps: 600
   buffer_size: 10000
   learning_starts: 100
