@@ -174,6 +174,18 @@ def _journal_path(storage: str) -> Path:
     return Path(path[2:] if path.startswith("//") else path)
 
 
+def shown(storage: str) -> str:
+    """A storage URL as printed and saved: without its password."""
+    if is_journal(storage) or "://" not in storage:
+        return storage
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(storage).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy reads: show its scheme only
+        return storage.split("://", 1)[0] + "://..."
+
+
 def open_storage(storage: str) -> BaseStorage:
     """The Optuna storage of ``storage`` (an RDB URL or a journal file); anything it cannot
     open is a :class:`ConfigError` saying why, before any trial runs."""
@@ -205,7 +217,7 @@ def open_storage(storage: str) -> BaseStorage:
                                               heartbeat_interval=HEARTBEAT_S,
                                               grace_period=GRACE_S)
     except Exception as exc:  # SQLAlchemy's errors, a missing driver...
-        raise ConfigError(f"cannot open the storage {storage!r}: {type(exc).__name__}: "
+        raise ConfigError(f"cannot open the storage {shown(storage)!r}: {type(exc).__name__}: "
                           f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
 
 
@@ -293,7 +305,7 @@ def load_study(plan: StudyPlan) -> optuna.Study:
         study = optuna.create_study(storage=storage, study_name=plan.study_name,
                                     direction="maximize", load_if_exists=True)
     except Exception as exc:  # a storage that opens but cannot hold a study
-        raise ConfigError(f"cannot open the study {plan.study_name!r} on {plan.storage}: "
+        raise ConfigError(f"cannot open the study {plan.study_name!r} on {shown(plan.storage)}: "
                           f"{type(exc).__name__}: {exc}") from None
     wanted = plan.objective_attrs
     have = {k: study.user_attrs[k] for k in OBJECTIVE_ATTRS if k in study.user_attrs}
@@ -305,7 +317,7 @@ def load_study(plan: StudyPlan) -> optuna.Study:
     elif have != {k: wanted[k] for k in have}:
         diff = {k: (have[k], wanted[k]) for k in have if have[k] != wanted[k]}
         raise ConfigError(
-            f"study {plan.study_name!r} on {plan.storage} has another objective: "
+            f"study {plan.study_name!r} on {shown(plan.storage)} has another objective: "
             + "; ".join(f"{k}: the study's {a!r}, this command's {b!r}" for k, (a, b) in
                         diff.items())
             + " (use another --study-name)"
@@ -495,9 +507,9 @@ def run_study(options: StudyOptions) -> StudyReport:
         print(f"marked failed the trials {abandoned}, whose processes ended during them")
     plan.folder.mkdir(parents=True, exist_ok=True)
     if t.verbose:
-        print(f"study {plan.study_name} on {plan.storage}: {len(study.trials)} trials so far; "
-              f"{plan.space.name} search space, {options.sampler} sampler, {options.pruner} "
-              f"pruner, {plan.n_evaluations} evaluations of {t.eval_trials} x "
+        print(f"study {plan.study_name} on {shown(plan.storage)}: {len(study.trials)} trials "
+              f"so far; {plan.space.name} search space, {options.sampler} sampler, "
+              f"{options.pruner} pruner, {plan.n_evaluations} evaluations of {t.eval_trials} x "
               f"{t.eval_seconds:g} s per trial of {plan.config.n_timesteps} env steps")
     interrupted = False
     shares = _shares(options.n_trials, options.n_jobs)
@@ -652,7 +664,7 @@ def write_report(plan: StudyPlan, study: optuna.Study, interrupted: bool = False
     starts = [tr.datetime_start for tr in trials if tr.datetime_start]
     ends = [tr.datetime_complete for tr in trials if tr.datetime_complete]
     summary = {
-        "study_name": plan.study_name, "storage": plan.storage,
+        "study_name": plan.study_name, "storage": shown(plan.storage),
         **{k: study.user_attrs.get(k) for k in OBJECTIVE_ATTRS},
         "trials": {k.lower(): v for k, v in counts.items()},
         "trial_seconds": sum(durations),
@@ -672,7 +684,7 @@ def write_report(plan: StudyPlan, study: optuna.Study, interrupted: bool = False
         plot_history(trials, folder / "history.png", f"{plan.study_name}")
         files.append(folder / "history.png")
 
-    print(f"study {plan.study_name} ({plan.storage}): {len(trials)} trials: "
+    print(f"study {plan.study_name} ({shown(plan.storage)}): {len(trials)} trials: "
           + ", ".join(f"{n} {s.lower()}" for s, n in counts.items() if n))
     if best is None:
         print("no trial has completed yet")
@@ -687,4 +699,5 @@ def write_report(plan: StudyPlan, study: optuna.Study, interrupted: bool = False
         print(f"zoo entry ({folder / 'best.yml'}):")
         print(best_entry(plan, best, counts))
     print("wrote " + ", ".join(str(f) for f in files))
-    return StudyReport(plan.study_name, plan.storage, counts, best, tuple(files), interrupted)
+    return StudyReport(plan.study_name, shown(plan.storage), counts, best, tuple(files),
+                       interrupted)

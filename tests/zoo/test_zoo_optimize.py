@@ -26,7 +26,7 @@ from sb3_mdgps.zoo.config import ConfigError, build_config, default_config_dir
 from sb3_mdgps.zoo.optimize import StudyOptions, open_storage, plan_study, run_study
 from sb3_mdgps.zoo.runs import RunPaths
 from sb3_mdgps.zoo.search_spaces import SEARCH_SPACES, SearchSpace, sample_ppo
-from sb3_mdgps.zoo.train import TrainOptions
+from sb3_mdgps.zoo.train import TrainingInterrupted, TrainOptions
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Fixed for every trial (``--hyperparams``): what keeps a PPO trial tiny.
@@ -176,10 +176,33 @@ def test_pruned_and_failed_trials_are_recorded_and_the_study_goes_on(tmp_path, c
     assert rows[2]["error"] == "RuntimeError: simulated crash at step 30"
 
 
+def test_an_interrupted_trial_ends_the_command_with_its_report(tmp_path, conf_dir,
+                                                               monkeypatch):
+    real_train, calls = optimize.train, []
+
+    def train(options, **kw):
+        calls.append(options)
+        if len(calls) == 2:  # what train raises after saving when Ctrl-C stopped it
+            raise TrainingInterrupted(RunPaths(Path(options.log_folder), COM_POINT_MASS), 64,
+                                      "SIGINT")
+        return real_train(options, **kw)
+
+    monkeypatch.setattr(optimize, "train", train)
+    report = run_study(_options(tmp_path, conf_dir, n_trials=3))
+    assert report.interrupted and report.exit_code == 130
+    trials = _study(tmp_path / "logs").trials
+    assert [t.state for t in trials] == [TrialState.COMPLETE, TrialState.FAIL]
+    assert trials[1].user_attrs["error"].startswith("interrupted: SIGINT: stopped at 64")
+    assert report.best.number == 0
+    assert (tmp_path / "logs" / "optimize" / "ppo_ComPointMass-v0" / "best.yml").is_file()
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
         (["--storage", "nosuchdb://host/x"], "cannot open the storage 'nosuchdb://host/x'"),
+        (["--storage", "postgresql://user:secret@nohost/db"],
+         "cannot open the storage 'postgresql://user:***@nohost/db'"),
         (["--storage", "study.db"], "neither a database URL"),
         (["--storage", "sqlite:////nonexistent/folder/s.db"], "cannot open the storage"),
         (["--storage", "/nonexistent/folder/s.log"], "folder /nonexistent/folder does not exist"),
