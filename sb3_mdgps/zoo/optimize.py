@@ -595,14 +595,16 @@ def best_entry(plan: StudyPlan, best: FrozenTrial, counts: dict[str, int]) -> st
     lines = [
         f"# Best trial of the study {plan.study_name}: trial {best.number}, "
         f"{best.value:.3f} m (the last",
-        f"# evaluation's mean distance: {evaluation['trials']} trials of "
+        f"# evaluation's mean distance: {evaluation['trials']} "
+        f"trial{'s' if evaluation['trials'] != 1 else ''} of "
         f"{evaluation['seconds']:g} s on {scenario}, seed {evaluation['seed']}), after "
         f"{entry.get('n_timesteps')} env steps;",
         f"# {plan.space.name} search space over {t.conf or f'zoo_configs/{t.algo}.yml'}"
         + (f" ({t.variant})" if t.variant else "") + f"; the study's trials: {summary}.",
         f"# Run folder: {best.user_attrs.get('run_folder')}",
     ]
-    body = yaml.safe_dump({t.env: entry}, sort_keys=True, default_flow_style=False)
+    body = yaml.safe_dump({t.env: entry}, sort_keys=True, default_flow_style=False,
+                          width=1000)
     return "\n".join(lines) + "\n" + body
 
 
