@@ -257,7 +257,9 @@ def _shared_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
     return trials
 
 
+@pytest.mark.slow
 def test_n_jobs_workers_share_the_default_sqlite_study(tmp_path, conf_dir):
+    """Two worker processes (--n-jobs 2) on one SQLite study (about 15 s)."""
     report = run_study(_options(tmp_path, conf_dir, n_trials=3, n_jobs=2))
     assert report.counts["COMPLETE"] == 3
     trials = _shared_trials(_study(tmp_path / "logs"))
@@ -269,7 +271,7 @@ def test_n_jobs_workers_share_the_default_sqlite_study(tmp_path, conf_dir):
 
 @pytest.mark.slow
 def test_two_commands_share_a_journal_study(tmp_path, conf_dir):
-    """Two commands, as on two machines, on one journal file (about 30 s)."""
+    """Two commands, as on two machines, on one journal file (about 15 s)."""
     journal = tmp_path / "study.log"
     cmd = [sys.executable, "-m", "sb3_mdgps.zoo", *_cli(tmp_path, conf_dir, "--n-trials", "2",
                                                          "--storage", str(journal),
