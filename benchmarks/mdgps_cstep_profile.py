@@ -10,9 +10,11 @@ rl_model_*_steps.zip), samples one iteration with the global policy, and reports
 condition-segment the median spectral radius of the fitted Fx and of Fx + Fu K (K from the
 network's actions as they are, and clipped to the action space as the env applies them; the
 share of actions out of bounds), and for each discount of the backward pass
-(``MDGPS(lqr_discount=...)``), for the per-step bound (``MDGPS(kl_constraint="per_step")``,
-key "per_step") and, undiscounted, for the policy linearised on the clipped actions (key
-"applied", ``MDGPS(fit_applied_actions=True)``) the eta the update needs (per step: its
+(``discount`` of :func:`sb3_mdgps.local.solve_kl_constrained`; once ``MDGPS(lqr_discount=...)``),
+for the per-step bound (:func:`sb3_mdgps.local.solve_kl_constrained_per_step`, key
+"per_step"; once ``MDGPS(kl_constraint="per_step")``) and, undiscounted, for the policy
+linearised on the clipped actions (key "applied", ``MDGPS(fit_applied_actions=True)``) the
+eta the update needs (per step: its
 geometric mean) and its mean absolute action change at the sampled states in steps 0-9,
 10-29 and 30-49 of the segment.
 Writes benchmarks/results/mdgps_cstep_profile.json (``--out``).

@@ -5,7 +5,10 @@ For every task of :mod:`envs.control_suite`, ``MDGPS(env_id, seed=s)`` (the defa
 samples, 2 segments of 50 steps, ...) runs ``--iterations`` iterations; after each, the
 deterministic global policy runs from every condition on the noise-free task and its cost is
 divided by :func:`envs.control_suite.reference_cost` over the same 100 steps.  Reported per
-iteration: the worst start's ratio.
+iteration: the worst start's ratio, and what the step's exploration and step size were after
+it: the global policy's action variance (which sets the on-policy samples' noise), the local
+controllers' action variance (mean over time and action dimensions; the mean and the smallest
+over condition-segments) and each condition-segment's step multiplier.
 
 Run: ``python benchmarks/mdgps_suite.py [--iterations 12] [--seeds 0] [--params NAME=VALUE ...]
 [--out FILE]``.  Writes ``benchmarks/results/mdgps_suite.json`` (or ``FILE``).
@@ -37,6 +40,7 @@ class _PerIteration(BaseCallback):
         super().__init__()
         self.env, self.reference, self.horizon = env, reference, horizon
         self.ratios: list[list[float]] = []
+        self.exploration: list[dict[str, list[float] | float]] = []
         self._seen = 0
 
     def _on_step(self) -> bool:
@@ -48,6 +52,19 @@ class _PerIteration(BaseCallback):
             self._seen = it
             self.ratios.append((policy_costs(self.model, self.env, self.horizon)
                                 / self.reference).tolist())
+            self.exploration.append(exploration(self.model))
+
+
+def exploration(model: MDGPS) -> dict[str, list[float] | float]:
+    """The global policy's action variance, the controllers' mean action variance (mean and
+    smallest over condition-segments) and the step multipliers after the last iteration."""
+    state = model._state
+    ctrl = [float(np.mean(np.diagonal(pol.cov, axis1=1, axis2=2)))
+            for row in state["controllers"] for pol in row]
+    return {"policy_var": model.policy.action_var.cpu().numpy().astype(float).tolist(),
+            "controller_var_mean": float(np.mean(ctrl)),
+            "controller_var_min": float(np.min(ctrl)),
+            "step_mult": np.asarray(state["step_mult"], dtype=float).ravel().tolist()}
 
 
 def main() -> None:
@@ -75,12 +92,16 @@ def main() -> None:
             cb = _PerIteration(env, reference, horizon)
             model.learn(callback=cb)
             cb.ratios.append((policy_costs(model, env, horizon) / reference).tolist())
+            cb.exploration.append(exploration(model))
             worst = [max(r) for r in cb.ratios]
             out["runs"].append({"task": task, "seed": seed, "reference": reference.tolist(),
                                 "ratios": cb.ratios, "worst": worst,
+                                "exploration": cb.exploration,
                                 "wall_s": time.perf_counter() - t0})
             print(f"{task} seed {seed}: worst start / reference per iteration "
-                  f"{np.round(worst, 2).tolist()} ({time.perf_counter() - t0:.0f} s)",
+                  f"{np.round(worst, 2).tolist()}; global policy's action variance "
+                  f"{[round(float(np.mean(e['policy_var'])), 4) for e in cb.exploration]} "
+                  f"({time.perf_counter() - t0:.0f} s)",
                   flush=True)
             RESULTS.mkdir(exist_ok=True)
             (RESULTS / args.out).write_text(json.dumps(out, indent=2) + "\n")

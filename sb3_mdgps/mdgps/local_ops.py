@@ -171,8 +171,6 @@ class CStepTask:
     base_kl_step: float
     step_rule: str  # "laplace" or "samples" (MDGPS's STEP_RULES)
     step_bounds: tuple[float, float]
-    discount: float
-    per_step: bool
 
 
 @dataclass
@@ -222,8 +220,6 @@ def c_step_task(env: gym.Env | None, task: CStepTask) -> CStepResult:
         pol_lin,
         task.base_kl_step * step_mult,
         task.eta,
-        discount=task.discount,
-        per_step=task.per_step,
     )
     # What the next step rule needs of this iteration's model: two numbers, so the saved
     # training state does not carry the fitted dynamics and cost.

@@ -72,19 +72,6 @@ STEP_RULES = ("laplace", "samples")
 #: iteration (1.0 -> 1.8 by 112,500 steps, 2.4 by 148,500; actions in [-1, 1]) and the policy
 #: collapsed after its best (10.5 m in 60 s, then 0.4 m); under "residual" it stays below 1.
 POLICY_VAR_RULES = ("precision", "residual")
-#: What the S-step fits at each sample.  ``"controller"`` (the paper's code): the C-step's
-#: controller's mean action, that is the linearised global policy plus the KL step, so the
-#: network is also pulled towards the linearisation wherever the linear fit misses it.
-#: ``"policy_step"``: the network's own mean action plus the same KL step (the controller's
-#: mean less the linearisation's), so an iteration whose C-step barely moves leaves the
-#: network where it was instead of refitting it to its own linear approximation.
-S_STEP_TARGETS = ("controller", "policy_step")
-#: The C-step's trust region (``MDGPS(kl_constraint=...)``).  ``"total"`` (the paper's code):
-#: the KL summed over the segment is at most base_kl_step * step_mult * T, one multiplier η.
-#: ``"per_step"``: each step's KL is at most base_kl_step * step_mult, one η_t per step
-#: (:func:`sb3_mdgps.local.solve_kl_constrained_per_step`), so the budget cannot pile up on
-#: a segment's first steps.
-KL_CONSTRAINTS = ("total", "per_step")
 #: Strength of the linearisation's prior (pseudo-counts = strength x (dX + dU + 2), 110 on
 #: SuperBall-v0).  The paper's code's policy prior (a GMM prior with m = 1, n0 about 1) is
 #: worth about one sample, i.e. a strength of about 1/110 = 0.009 here: 0.05 is about 5.5
@@ -211,17 +198,8 @@ class MDGPS(BaseAlgorithm):
         ratchet up; :func:`sb3_mdgps.mdgps.supervised.policy_action_var`) or
         ``"precision"`` (the paper's code: 1 / diag of the mean precision; see
         :data:`POLICY_VAR_RULES`).
-    :param lqr_discount: γ of the C-step's backward pass (1: the paper's code); below 1 the
-        KL budget is not spent on a segment's first steps alone
-        (:func:`sb3_mdgps.local.solve_kl_constrained`).
     :param min_policy_var: floor of the global policy's action variance after each S-step,
         so on-policy samples keep exploring (0: none, the paper's code).
-    :param s_step_target: the S-step's target mean actions (:data:`S_STEP_TARGETS`):
-        ``"controller"`` (the paper's code) or ``"policy_step"`` (the network's own actions
-        plus the C-step's change).
-    :param kl_constraint: the C-step's trust region (:data:`KL_CONSTRAINTS`): ``"total"``
-        (the paper's code) or ``"per_step"`` (the same budget, base_kl_step * step_mult on
-        each step).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -256,9 +234,6 @@ class MDGPS(BaseAlgorithm):
         fit_applied_actions: bool = True,
         policy_var_rule: str = "residual",
         min_policy_var: float = 0.0,
-        lqr_discount: float = 1.0,
-        s_step_target: str = "controller",
-        kl_constraint: str = "total",
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -319,18 +294,6 @@ class MDGPS(BaseAlgorithm):
             raise ValueError(
                 f"policy_var_rule must be one of {POLICY_VAR_RULES}, got {policy_var_rule!r}"
             )
-        if isinstance(lqr_discount, bool) or not (
-            isinstance(lqr_discount, (int, float)) and 0.0 < lqr_discount <= 1.0
-        ):
-            raise ValueError(f"lqr_discount must be in (0, 1], got {lqr_discount!r}")
-        if s_step_target not in S_STEP_TARGETS:
-            raise ValueError(
-                f"s_step_target must be one of {S_STEP_TARGETS}, got {s_step_target!r}"
-            )
-        if kl_constraint not in KL_CONSTRAINTS:
-            raise ValueError(
-                f"kl_constraint must be one of {KL_CONSTRAINTS}, got {kl_constraint!r}"
-            )
         if isinstance(min_policy_var, bool) or not (
             isinstance(min_policy_var, (int, float)) and 0.0 <= min_policy_var < np.inf
         ):
@@ -367,9 +330,6 @@ class MDGPS(BaseAlgorithm):
         self.fit_applied_actions = bool(fit_applied_actions)
         self.policy_var_rule = str(policy_var_rule)
         self.min_policy_var = float(min_policy_var)
-        self.lqr_discount = float(lqr_discount)
-        self.s_step_target = str(s_step_target)
-        self.kl_constraint = str(kl_constraint)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
         if _init_setup_model:
@@ -411,8 +371,7 @@ class MDGPS(BaseAlgorithm):
                 for _ in range(C)
             ],
             "step_mult": np.ones((C, L)),
-            # one eta per condition-segment, or per step under the per-step bound
-            "eta": np.ones((C, L) if self.kl_constraint == "total" else (C, L, T)),
+            "eta": np.ones((C, L)),  # the C-step's dual variable per condition-segment
             "prev": [[None] * L for _ in range(C)],
             "rng": np.random.default_rng(self.seed),
         }
@@ -814,8 +773,6 @@ class MDGPS(BaseAlgorithm):
             base_kl_step=self.base_kl_step,
             step_rule=self.step_rule,
             step_bounds=(self.min_step_mult, self.max_step_mult),
-            discount=self.lqr_discount,
-            per_step=self.kl_constraint == "per_step",
         )
 
     def _commit_c_step(
@@ -888,9 +845,7 @@ class MDGPS(BaseAlgorithm):
     def _s_step(
         self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
     ) -> float:
-        """Fit the global policy to the controllers' mean actions at all samples' states (or,
-        under ``s_step_target="policy_step"`` and once a C-step has run, to the network's own
-        actions plus the controllers' change from the linearised policy)."""
+        """Fit the global policy to the controllers' mean actions at all samples' states."""
         t0 = time.perf_counter()
         T = self.segment_steps
         obs, mu, prec = [], [], []
@@ -898,10 +853,7 @@ class MDGPS(BaseAlgorithm):
             ctrl = controllers[c][seg]
             X = d["X"][:, :T]
             N = len(X)
-            target = ctrl.mean_actions(X)
-            if self.s_step_target == "policy_step" and "policy_lin" in d:
-                target = d["policy_actions"] + target - d["policy_lin"].mean_actions(X)
-            target = self._fit_actions(target)
+            target = self._fit_actions(ctrl.mean_actions(X))
             mu.append(target.reshape(N * T, -1))
             prec.append(
                 np.broadcast_to(ctrl.precision, (N, *ctrl.precision.shape)).reshape(

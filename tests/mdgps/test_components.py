@@ -274,43 +274,6 @@ def test_residual_rule_sets_the_policy_variance_from_the_linearisation() -> None
     np.testing.assert_allclose(floored.policy.action_var.numpy(), 4.0)
 
 
-def test_policy_step_target_is_the_network_plus_the_c_step_change(monkeypatch) -> None:
-    """s_step_target="policy_step": with controllers that equal the linearised policy (a
-    C-step that does not move), the S-step's targets are the network's own actions, so the
-    network stays put; the paper's "controller" targets are the linear fit, which misses
-    them.  With real C-step controllers the targets move the network by exactly the
-    controllers' change from the linearisation."""
-    import sb3_mdgps.mdgps.mdgps as mdgps_module
-    from sb3_mdgps import MDGPS
-
-    model = MDGPS("PointMass-v0", s_step_target="policy_step", **ONE_ITERATION, seed=4)
-    data, ctrls = first_s_step_inputs(model)
-    targets = []
-    monkeypatch.setattr(mdgps_module, "train_global_policy",
-                        lambda policy, obs, target, *a, **k: targets.append(target) or 0.0)
-
-    keys = sorted(data)
-    T = model.segment_steps
-    X = {key: data[key]["X"][:, :T] for key in keys}
-    own = np.concatenate([data[key]["policy_actions"].reshape(-1, 2) for key in keys])
-    lin = np.concatenate([data[key]["policy_lin"].mean_actions(X[key]).reshape(-1, 2)
-                          for key in keys])
-    step = np.concatenate([(ctrls[c][s].mean_actions(X[c, s])
-                            - data[c, s]["policy_lin"].mean_actions(X[c, s])).reshape(-1, 2)
-                           for c, s in keys])
-    as_lin = [[data[c, s]["policy_lin"]] for c, s in keys]  # one segment per condition
-    model._s_step(data, as_lin)
-    np.testing.assert_allclose(targets[-1], own, atol=1e-9)
-    model._s_step(data, ctrls)
-    np.testing.assert_allclose(targets[-1], own + step, atol=1e-9)
-    assert np.abs(step).max() > 1e-3  # the C-step did move
-
-    model.s_step_target = "controller"
-    model._s_step(data, as_lin)
-    np.testing.assert_allclose(targets[-1], lin, atol=1e-9)
-    assert np.abs(lin - own).mean() > 1e-4  # the linear fit misses the network
-
-
 @pytest.mark.parametrize("fit_applied", [False, True])
 def test_fit_applied_actions_clips_what_the_linearisation_and_s_step_fit(
     fit_applied: bool, monkeypatch

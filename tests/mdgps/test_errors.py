@@ -94,10 +94,6 @@ def test_a_dummy_vec_env_of_two_envs_runs_as_one() -> None:
         ({"step_rule": "samples", "on_policy_from": None}, "step_rule"),
         ({"policy_var_rule": "fixed"}, "policy_var_rule"),
         ({"min_policy_var": -0.1}, "min_policy_var"),
-        ({"lqr_discount": 0.0}, "lqr_discount"),
-        ({"lqr_discount": 1.1}, "lqr_discount"),
-        ({"s_step_target": "linearisation"}, "s_step_target"),
-        ({"kl_constraint": "per_segment"}, "kl_constraint"),
         ({"min_policy_var": float("nan")}, "min_policy_var"),
     ],
 )

@@ -12,19 +12,7 @@ from sb3_mdgps.mdgps import MDGPS, MDGPSPolicy
 from tests.mdgps.helpers import optimal_cost, policy_costs
 
 
-@pytest.mark.parametrize(
-    ("s_step_target", "kl_constraint", "within"),
-    # The per-step bound holds back the first steps, where the point mass' regulation gains
-    # most: after three iterations its worst start is at 1.11 of the optimum.
-    [
-        ("controller", "total", 1.10),
-        ("policy_step", "total", 1.10),
-        ("controller", "per_step", 1.15),
-    ],
-)
-def test_global_policy_reaches_optimal_cost_from_every_start(
-    s_step_target: str, kl_constraint: str, within: float
-) -> None:
+def test_global_policy_reaches_optimal_cost_from_every_start() -> None:
     T, L = 30, 2
     model = MDGPS(
         "PointMass-v0",
@@ -35,8 +23,6 @@ def test_global_policy_reaches_optimal_cost_from_every_start(
         segment_delay=1,
         policy_train_steps=400,
         dynamics_regularization=0.0,  # exactly linear dynamics: an unbiased fit is optimal
-        s_step_target=s_step_target,
-        kl_constraint=kl_constraint,
         seed=0,
     )
     eval_env = gym.make("PointMass-v0")
@@ -50,7 +36,7 @@ def test_global_policy_reaches_optimal_cost_from_every_start(
     model.learn()
     after = policy_costs(model, eval_env, L * T)
     ratio = after / optimum
-    assert np.all(ratio <= within), f"cost / optimum per start: {ratio}"
+    assert np.all(ratio <= 1.10), f"cost / optimum per start: {ratio}"
     assert np.all(before / optimum > 1.5)  # the untrained network is far from it
     assert model.iteration == 3
 

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import pytest
 import torch as th
 
 from sb3_mdgps.mdgps import MDGPS
@@ -32,12 +31,9 @@ def _assert_same_training_state(a: MDGPS, b: MDGPS) -> None:
     assert sa["rng"].bit_generator.state == sb["rng"].bit_generator.state
 
 
-@pytest.mark.parametrize("kl_constraint", ["total", "per_step"])
-def test_learn_after_load_equals_uninterrupted_run(
-    tmp_path: Path, fast_kwargs: dict, kl_constraint: str
-) -> None:
+def test_learn_after_load_equals_uninterrupted_run(tmp_path: Path, fast_kwargs: dict) -> None:
     # Four iterations cover the on-policy switch (iteration 1) and the second segment's start.
-    fast_kwargs.update(n_iterations=4, segment_delay=2, kl_constraint=kl_constraint)
+    fast_kwargs.update(n_iterations=4, segment_delay=2)
     whole = MDGPS("PointMass-v0", **fast_kwargs).learn()
 
     fast_kwargs.update(n_iterations=2)
