@@ -49,6 +49,11 @@ SuperBall-v0:
   # the last noisy minibatch step's, and seed 0's 60-s distance swung between 5 and 14 m from
   # one iteration to the next; decayed, its best model rolls 16.6 m on Table I's trials.
   policy_lr_decay: true
+  # The dynamics fit's ridge, 0.1 of each [x; u] variance (MDGPS's default is the paper code's
+  # 0): with 15 samples of a 96-D state and no ridge the fitted transitions grow 1.35x a step
+  # and the model's expected cost misses the sampled one 6x (sb3_mdgps/mdgps/mdgps.py,
+  # DEFAULT_DYNAMICS_REGULARIZATION).
+  dynamics_regularization: 0.1
   noise_smoothing: 2.0
   policy_train_steps: 5000
   batch_size: 25

@@ -49,14 +49,18 @@ SelfMDGPS = TypeVar("SelfMDGPS", bound="MDGPS")
 Key = tuple[int, int]  # (condition, segment)
 
 #: Ridge of each step's dynamics fit, in units of each [x; u] dimension's own variance
-#: (``relative_regularization`` of :func:`sb3_mdgps.local.fit_dynamics`).  SuperBall-v0,
-#: face 0, 15 samples of 50 steps, zero-mean controller: with the absolute 1e-6 alone the
-#: fitted transitions have spectral radius ~1.35 per step, their mean trajectory drifts up to
-#: 275 from the samples' mean and the controller's own expected cost reads 295 against 47
-#: sampled; with 0.1 the radius is ~1.13, the drift 11 and the expected cost 38.  A ridge
-#: biases gains towards zero (by 1/(1 + r) for orthogonal inputs): pass 0 for a system whose
-#: dynamics are exactly linear (the point-mass toy).
-DEFAULT_DYNAMICS_REGULARIZATION = 0.1
+#: (``relative_regularization`` of :func:`sb3_mdgps.local.fit_dynamics`).  0 by default, as
+#: the paper's code (its fit adds only an absolute 1e-6, as ours does too): a relative ridge
+#: biases every fitted gain towards zero by about 1/(1 + r), which a regulator cannot afford.
+#: On PointMass-v0 (exactly linear; 4 samples, 2 segments of 30 steps, seeds 0 and 1) the
+#: global policy's worst start reaches 1.01-1.04x the LQR optimum from iteration 3 with 0,
+#: but stays at 4.9-6.0x (seed 0) and drifts to 2.1x (seed 1) with 0.1.  SuperBall-v0 needs
+#: one (zoo_configs/mdgps.yml sets 0.1): face 0, 15 samples of 50 steps of a 96-D state,
+#: zero-mean controller, with the absolute 1e-6 alone the fitted transitions have spectral
+#: radius ~1.35 per step, their mean trajectory drifts up to 275 from the samples' mean and
+#: the controller's own expected cost reads 295 against 47 sampled; with 0.1 the radius is
+#: ~1.13, the drift 11 and the expected cost 38.
+DEFAULT_DYNAMICS_REGULARIZATION = 0.0
 #: Lower bound of the step multiplier.  The step rule compares the improvement the fitted
 #: (linear) model predicts for the new controllers with the one then measured; on
 #: SuperBall-v0 the model promises 2-10x what the next samples deliver (its linear cost lets

@@ -35,7 +35,7 @@ hyperparameter             range             why
                                              fell to 3-5 m; the quick variant uses 1000
 ``learning_rate``          1e-4-3e-3, log    the S-step's Adam rate (1e-3, decayed to 0 over
                                              each S-step, minibatches of 25)
-``dynamics_regularization`` 0.01-1, log      0.1 is the default; 3 stayed under 2.5 m after
+``dynamics_regularization`` 0.01-1, log      0.1 is SuperBall's; 3 stayed under 2.5 m after
                                              its start, 10 barely learnt (3.7 m); without a
                                              ridge the fitted dynamics grew 1.35x a step
 ``dynamics_prior_kwargs``  strength 0.1-10,  the GMM dynamics prior's pseudo-count (1: one

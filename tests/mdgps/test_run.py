@@ -22,7 +22,8 @@ def test_global_policy_reaches_optimal_cost_from_every_start() -> None:
         n_segments=L,
         segment_delay=1,
         policy_train_steps=400,
-        dynamics_regularization=0.0,  # exactly linear dynamics: an unbiased fit is optimal
+        # the default dynamics_regularization (0): with a relative ridge of 0.1 the worst start
+        # stays at 2-6x the optimum (sb3_mdgps/mdgps/mdgps.py, DEFAULT_DYNAMICS_REGULARIZATION)
         seed=0,
     )
     eval_env = gym.make("PointMass-v0")
