@@ -9,7 +9,7 @@ eval_seconds: 60.0
 eval_seed: 0
 eval_trials: 5
 hyperparams: {}
-log_folder: /work/runs/logs
+log_folder: logs
 n_timesteps: null
 save_freq: 25000
 seed: 0

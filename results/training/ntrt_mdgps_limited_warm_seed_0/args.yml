@@ -9,9 +9,9 @@ eval_seconds: 60.0
 eval_seed: 0
 eval_trials: 5
 hyperparams:
-  init_controllers: /work/runs/logs/mdgps/SuperBall-v0_1
+  init_controllers: logs/mdgps/SuperBall-v0_1
   n_envs: 2
-log_folder: /work/runs/logs
+log_folder: logs
 n_timesteps: 112500
 save_freq: 11250
 seed: 0

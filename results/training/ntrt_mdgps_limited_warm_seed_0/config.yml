@@ -5,7 +5,7 @@ dynamics_prior_kwargs:
 env_kwargs:
   observation_mode: limited
 fit_applied_actions: true
-init_controllers: /work/runs/logs/mdgps/SuperBall-v0_1
+init_controllers: logs/mdgps/SuperBall-v0_1
 init_var: 1.0
 learning_rate: 0.001
 max_step_mult: 10.0
