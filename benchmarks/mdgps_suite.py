@@ -58,13 +58,12 @@ class _PerIteration(BaseCallback):
 def exploration(model: MDGPS) -> dict[str, list[float] | float]:
     """The global policy's action variance, the controllers' mean action variance (mean and
     smallest over condition-segments) and the step multipliers after the last iteration."""
-    state = model._state
     ctrl = [float(np.mean(np.diagonal(pol.cov, axis1=1, axis2=2)))
-            for row in state["controllers"] for pol in row]
+            for row in model.controllers for pol in row]
     return {"policy_var": model.policy.action_var.cpu().numpy().astype(float).tolist(),
             "controller_var_mean": float(np.mean(ctrl)),
             "controller_var_min": float(np.min(ctrl)),
-            "step_mult": np.asarray(state["step_mult"], dtype=float).ravel().tolist()}
+            "step_mult": np.asarray(model._state["step_mult"], dtype=float).ravel().tolist()}
 
 
 def main() -> None:

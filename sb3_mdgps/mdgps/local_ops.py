@@ -167,7 +167,7 @@ class CStepTask:
     on_policy: bool  # whether this iteration sampled the global policy
     prev: dict[str, Any] | None  # the last iteration's step-rule numbers (None: first)
     step_mult: float
-    eta: float | np.ndarray
+    eta: float  # the C-step's dual variable, the last iteration's (its search starts there)
     base_kl_step: float
     step_rule: str  # "laplace" or "samples" (MDGPS's STEP_RULES)
     step_bounds: tuple[float, float]
@@ -178,7 +178,7 @@ class CStepResult:
     """The new controller and what the S-step, the step rule and the log need of it."""
 
     controller: LinearGaussianPolicy
-    eta: float | np.ndarray
+    eta: float
     kl: float
     step_mult: float
     policy_lin: LinearGaussianPolicy

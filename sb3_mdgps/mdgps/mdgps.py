@@ -112,8 +112,8 @@ TASK_ROUNDS = ("sampling", "fits", "c_steps")
 
 
 def _geometric_mean(values: np.ndarray) -> float:
-    """How η is logged: per-step multipliers span decades, so their arithmetic mean would
-    be the largest one's."""
+    """How η is logged over condition-segments: their multipliers span decades, so the
+    arithmetic mean would be the largest one's."""
     return float(np.exp(np.mean(np.log(values))))
 
 
@@ -773,7 +773,7 @@ class MDGPS(BaseAlgorithm):
             on_policy=d["on_policy"],
             prev=state["prev"][c][seg],
             step_mult=float(state["step_mult"][c, seg]),
-            eta=state["eta"][c, seg],
+            eta=float(state["eta"][c, seg]),
             base_kl_step=self.base_kl_step,
             step_rule=self.step_rule,
             step_bounds=(self.min_step_mult, self.max_step_mult),
@@ -793,7 +793,7 @@ class MDGPS(BaseAlgorithm):
         self._add_task_seconds(res.seconds)
         tag = f"c{c}_s{seg}"
         stats[f"train/kl_{tag}"] = res.kl
-        stats[f"train/eta_{tag}"] = _geometric_mean(res.eta)
+        stats[f"train/eta_{tag}"] = float(res.eta)
         stats[f"train/step_mult_{tag}"] = float(res.step_mult)
         stats[f"train/laplace_cost_{tag}"] = res.prev["laplace"]
         stats[f"train/predicted_cost_{tag}"] = res.prev["predicted"]
