@@ -56,6 +56,7 @@ def run(floor: float, iterations: int, segments: int, seed: int) -> dict:
         n_iterations=iterations,
         policy_train_steps=2000,
         min_step_mult=floor,
+        dynamics_regularization=0.1,  # SuperBall's (zoo_configs/mdgps.yml), as results/ ran
         dynamics_prior_kwargs={"projection_dim": 16},
         seed=seed,
     )
