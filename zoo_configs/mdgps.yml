@@ -58,6 +58,9 @@ SuperBall-v0:
   # whose variance collapses; SuperBall's stays near 1 without one: sb3_mdgps/mdgps/mdgps.py,
   # DEFAULT_MIN_POLICY_VAR).
   min_policy_var: 0.0
+  # The S-step on the current iteration's samples only, as the paper's code (MDGPS's default
+  # also keeps the previous iteration's, sb3_mdgps/mdgps/mdgps.py, DEFAULT_S_STEP_HISTORY).
+  s_step_history: 0
   noise_smoothing: 2.0
   policy_train_steps: 5000
   batch_size: 25

@@ -96,11 +96,23 @@ DEFAULT_MIN_POLICY_VAR = 0.1
 #: 5.6), and the next measurement shrinks it again: on
 #: CartPoleBalance-v0 the multipliers swing between 1 and 10 every few iterations and the worst
 #: start between 1.1x and 2,600x the reference over iterations 10-40; held at 1 it stays within
-#: 1.06-1.25x from iteration 12 to 40 but for one iteration at 2.24x
+#: 1.06-1.25x from iteration 12 to 40 but for one iteration at 2.24x, which
+#: :data:`DEFAULT_S_STEP_HISTORY` removes
 #: (benchmarks/results/mdgps_suite_adamw_var_floor_0.1_40it.json and
 #: mdgps_suite_adamw_var_floor_0.1_max_step_mult_1_40it.json).  SuperBall-v0's zoo entry keeps
 #: the paper code's 10.
 DEFAULT_MAX_STEP_MULT = 1.0
+#: Earlier iterations whose samples the S-step trains on beside the current ones
+#: (``s_step_history``), each with the targets its own S-step had.  One iteration's on-policy
+#: samples cover only the states the previous global policy visits, give or take its
+#: exploration noise, and the network fitted to them may leave that tube once it acts
+#: on its own.  CartPoleBalance-v0, seed 0, iteration 26 (benchmarks/mdgps_suite_excursion.py):
+#: fitted to that iteration's samples alone the policy costs 2.24x the reference from its
+#: mildest start; S-steps rerun on the same data with 10 other minibatch draws give 2.3-4.1x,
+#: with 2x and 4x the minibatches 2.0-3.1x, with equal precisions 4.0-5.3x; with the previous
+#: iteration's samples beside them 1.04-1.07x.  The paper's code trains on the current
+#: samples only (0); SuperBall-v0's zoo entry keeps 0.
+DEFAULT_S_STEP_HISTORY = 1
 #: Measures of the actual improvement the step rule can use (``MDGPS(step_rule=...)``).
 STEP_RULES = ("laplace", "samples")
 #: How the S-step sets the global policy's action variance (``MDGPS(policy_var_rule=...)``,
@@ -239,6 +251,9 @@ class MDGPS(BaseAlgorithm):
     :param min_policy_var: floor of the global policy's action variance after each S-step,
         so on-policy samples keep exploring and the C-step's KL bound keeps room to move the
         controllers' means (:data:`DEFAULT_MIN_POLICY_VAR`; 0: none, the paper's code).
+    :param s_step_history: the S-step also trains on the samples of this many earlier
+        iterations, with the targets they had then (:data:`DEFAULT_S_STEP_HISTORY`; 0: the
+        current samples only, the paper's code).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -273,6 +288,7 @@ class MDGPS(BaseAlgorithm):
         fit_applied_actions: bool = True,
         policy_var_rule: str = "residual",
         min_policy_var: float = DEFAULT_MIN_POLICY_VAR,
+        s_step_history: int = DEFAULT_S_STEP_HISTORY,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -303,6 +319,7 @@ class MDGPS(BaseAlgorithm):
             ("segment_delay", segment_delay, 0),
             ("policy_train_steps", policy_train_steps, 0),
             ("batch_size", batch_size, 1),
+            ("s_step_history", s_step_history, 0),
         ):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
@@ -369,6 +386,7 @@ class MDGPS(BaseAlgorithm):
         self.fit_applied_actions = bool(fit_applied_actions)
         self.policy_var_rule = str(policy_var_rule)
         self.min_policy_var = float(min_policy_var)
+        self.s_step_history = int(s_step_history)
         # Training state, created by _setup_model unless restored by load().
         self._train_state: dict[str, Any] | None = None
         if _init_setup_model:
@@ -413,6 +431,8 @@ class MDGPS(BaseAlgorithm):
             "eta": np.ones((C, L)),  # the C-step's dual variable per condition-segment
             "prev": [[None] * L for _ in range(C)],
             "rng": np.random.default_rng(self.seed),
+            # (observations, targets, precisions) of the last s_step_history S-steps
+            "s_step_history": [],
         }
 
     def _venv(self) -> VecEnv:
@@ -687,11 +707,11 @@ class MDGPS(BaseAlgorithm):
         if k == 0:
             data = self._fit_models(samples)
             # Imitate the initial controllers first, so the linearisation is meaningful.
-            self._s_step(data, state["controllers"])
+            self._s_step(data, state["controllers"], remember=False)
             stats = self._c_steps(data)
         else:
             data, stats = self._fit_and_c_steps(samples)
-        loss = self._s_step(data, state["controllers"])
+        loss = self._s_step(data, state["controllers"], remember=True)
         self.last_timings["iteration"] = time.perf_counter() - t0
         self.last_timings["cpu_main"] = time.process_time() - cpu0
         state["iteration"] = k + 1
@@ -882,10 +902,45 @@ class MDGPS(BaseAlgorithm):
         self.logger.record("train/active_segments", L)
 
     def _s_step(
-        self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
+        self,
+        data: dict[Key, dict[str, Any]],
+        controllers: list[list[LinearGaussianPolicy]],
+        remember: bool = False,
     ) -> float:
-        """Fit the global policy to the controllers' mean actions at all samples' states."""
+        """Fit the global policy to the controllers' mean actions at all samples' states, and
+        to the ``s_step_history`` earlier iterations' data; ``remember``: keep this one's."""
         t0 = time.perf_counter()
+        current = self._s_step_data(data, controllers)
+        kept = self._state.setdefault("s_step_history", [])
+        history = kept[-self.s_step_history:] if self.s_step_history else []
+        obs, mu, prec = (np.concatenate(parts) for parts in zip(*history, current, strict=True))
+        if remember and self.s_step_history:
+            self._state["s_step_history"] = [*history, current][-self.s_step_history:]
+        residual = None
+        if self.policy_var_rule == "residual" and all("residual_var" in d for d in data.values()):
+            residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
+        loss = train_global_policy(
+            self.policy,
+            obs,
+            mu,
+            prec,
+            np.ones(len(obs)),
+            self.policy_train_steps,
+            self.batch_size,
+            self._state["rng"],
+            residual_var=residual,
+            min_var=self.min_policy_var,
+            lr_decay=self.policy_lr_decay,
+            var_precision=current[2],  # the variance follows this iteration's controllers
+        )
+        self._add_seconds("s_step", t0)
+        return loss
+
+    def _s_step_data(
+        self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The S-step's observations, targets (the controllers' mean actions, as
+        :meth:`_fit_actions` fits them) and precisions at this iteration's samples."""
         T = self.segment_steps
         obs, mu, prec = [], [], []
         for (c, seg), d in sorted(data.items()):
@@ -900,26 +955,7 @@ class MDGPS(BaseAlgorithm):
                 )
             )
             obs.append(d["O"].reshape(N * T, *d["O"].shape[2:]))
-        obs_a, mu_a, prec_a = np.concatenate(obs), np.concatenate(mu), np.concatenate(prec)
-        residual = None
-        if self.policy_var_rule == "residual" and all("residual_var" in d for d in data.values()):
-            residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
-        loss = train_global_policy(
-            self.policy,
-            obs_a,
-            mu_a,
-            prec_a,
-            np.ones(len(obs_a)),
-            self.policy_train_steps,
-            self.batch_size,
-            self._state["rng"],
-            residual_var=residual,
-            min_var=self.min_policy_var,
-            lr_decay=self.policy_lr_decay,
-        )
-        self._add_seconds("s_step", t0)
-        return loss
-
+        return np.concatenate(obs), np.concatenate(mu), np.concatenate(prec)
 
 def _workers_env(env: Any, n_envs: int) -> Any:
     """``env`` as MDGPS's constructor hands it to SB3: with ``n_envs`` > 1, an env id becomes

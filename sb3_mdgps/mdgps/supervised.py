@@ -53,6 +53,7 @@ def train_global_policy(
     residual_var: np.ndarray | None = None,
     min_var: float = 0.0,
     lr_decay: bool = False,
+    var_precision: np.ndarray | None = None,
 ) -> float:
     """Run ``n_steps`` minibatch steps of the policy's optimiser; return the full-data loss.
 
@@ -67,6 +68,8 @@ def train_global_policy(
     :param lr_decay: scale the optimiser's learning rate linearly from its value down to 0
         over the ``n_steps`` (restored afterwards), which damps the minibatch noise of the
         network handed on.
+    :param var_precision: the precisions (M', dU, dU) the action variance is set from
+        (:func:`policy_action_var`); None: ``precision``.
     """
     M = len(obs)
     if not (len(target) == len(precision) == len(weights) == M) or M == 0:
@@ -105,7 +108,8 @@ def train_global_policy(
     policy.set_training_mode(False)
     with th.no_grad():
         full = precision_loss(policy.mean_actions(o), mu, lam, w)
-    policy.action_var.copy_(th.as_tensor(policy_action_var(precision, residual_var, min_var)))
+    var_from = precision if var_precision is None else var_precision
+    policy.action_var.copy_(th.as_tensor(policy_action_var(var_from, residual_var, min_var)))
     return float(full)
 
 

@@ -324,9 +324,9 @@ def first_s_step_inputs(model) -> tuple[dict, list]:
     seen = {}
     original = model._s_step
 
-    def s_step(data, controllers):
+    def s_step(data, controllers, **kwargs):
         seen["data"], seen["controllers"] = data, controllers
-        return original(data, controllers)
+        return original(data, controllers, **kwargs)
 
     model._s_step = s_step
     model.learn(total_timesteps=model.steps_per_iteration(0))
@@ -389,3 +389,36 @@ def test_fit_applied_actions_clips_what_the_linearisation_and_s_step_fit(
     else:
         assert np.mean(np.abs(own) > 0.1) > 0.5  # mostly outside the bounds
         assert np.abs(targets[-1]).max() > 0.1
+
+
+@pytest.mark.parametrize("history", [0, 1, 2])
+def test_s_step_history_trains_on_earlier_iterations_samples(history: int, monkeypatch) -> None:
+    """s_step_history=h: each final S-step trains on this iteration's samples after those of
+    up to h earlier iterations (their own targets and precisions, oldest first); the first
+    iteration's imitation of the initial controllers is not kept; the action variance
+    follows this iteration's precisions alone."""
+    import sb3_mdgps.mdgps.mdgps as mdgps_module
+    from sb3_mdgps import MDGPS
+
+    calls = []
+    original = mdgps_module.train_global_policy
+
+    def recording(policy, obs, target, precision, *args, **kwargs):
+        calls.append((obs.copy(), target.copy(), precision.copy(), kwargs["var_precision"]))
+        return original(policy, obs, target, precision, *args, **kwargs)
+
+    monkeypatch.setattr(mdgps_module, "train_global_policy", recording)
+    model = MDGPS("PointMass-v0", s_step_history=history, n_iterations=4, **ONE_ITERATION,
+                  seed=2)
+    model.learn()
+    final = [calls[1], *calls[2:]]  # iteration 0 runs two S-steps; the first is not kept
+    rows = len(calls[0][0])
+    for it, (obs, target, precision, var_precision) in enumerate(final):
+        kept = min(it, history)
+        assert len(obs) == len(target) == len(precision) == (kept + 1) * rows
+        np.testing.assert_array_equal(var_precision, precision[-rows:])
+        for j in range(kept):  # the earlier iterations' own data, oldest first
+            earlier = final[it - kept + j]
+            np.testing.assert_array_equal(obs[j * rows:(j + 1) * rows], earlier[0][-rows:])
+            np.testing.assert_array_equal(target[j * rows:(j + 1) * rows], earlier[1][-rows:])
+    assert len(model._train_state["s_step_history"]) == min(4, history)

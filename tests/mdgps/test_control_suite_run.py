@@ -72,14 +72,14 @@ def test_defaults_converge_on_the_bounded_integrator() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("task", "seed"), [
-    ("PendulumBalance-v0", 0),  # within 1.3x from iteration 13, so 52 iterations
-    ("CartPoleBalance-v0", 1),  # from iteration 9
-    pytest.param("CartPoleBalance-v0", 0, marks=pytest.mark.xfail(
-        strict=True, reason="one iteration (26) at 2.24x the reference: not yet fixed")),
+@pytest.mark.parametrize(("task", "seed", "n_iterations"), [
+    ("PendulumBalance-v0", 0, 64),  # within 1.3x from iteration 15, so at least 60
+    ("CartPoleBalance-v0", 0, 64),  # from iteration 14
+    ("CartPoleBalance-v0", 1, 52),  # from iteration 9
 ])
-def test_defaults_converge_on_the_nonlinear_tasks(task: str, seed: int) -> None:
+def test_defaults_converge_on_the_nonlinear_tasks(task: str, seed: int, n_iterations: int
+                                                  ) -> None:
     """The runs of benchmarks/results/mdgps_suite.json (seed 0) and
-    mdgps_suite_cartpole_seed1.json, 52 iterations each."""
-    worst = worst_ratios(task, n_iterations=52, seed=seed)
+    mdgps_suite_cartpole_seeds.json."""
+    worst = worst_ratios(task, n_iterations=n_iterations, seed=seed)
     assert converged_and_stays(worst), worst

@@ -95,6 +95,9 @@ def test_a_dummy_vec_env_of_two_envs_runs_as_one() -> None:
         ({"policy_var_rule": "fixed"}, "policy_var_rule"),
         ({"min_policy_var": -0.1}, "min_policy_var"),
         ({"min_policy_var": float("nan")}, "min_policy_var"),
+        ({"s_step_history": -1}, "s_step_history"),
+        ({"s_step_history": 1.5}, "s_step_history"),
+        ({"s_step_history": True}, "s_step_history"),
     ],
 )
 def test_bad_hyperparameters_are_named(kwargs: dict, name: str) -> None:

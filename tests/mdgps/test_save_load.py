@@ -29,6 +29,10 @@ def _assert_same_training_state(a: MDGPS, b: MDGPS) -> None:
             if pa.means is not None:
                 np.testing.assert_array_equal(pa.means, pb.means)
     assert sa["rng"].bit_generator.state == sb["rng"].bit_generator.state
+    assert len(sa["s_step_history"]) == len(sb["s_step_history"])
+    for kept_a, kept_b in zip(sa["s_step_history"], sb["s_step_history"], strict=True):
+        for xa, xb in zip(kept_a, kept_b, strict=True):
+            np.testing.assert_array_equal(xa, xb)
 
 
 def test_learn_after_load_equals_uninterrupted_run(tmp_path: Path, fast_kwargs: dict) -> None:
