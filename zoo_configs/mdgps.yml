@@ -60,6 +60,9 @@ SuperBall-v0:
   min_policy_var: 0.0
   # The S-step on the current iteration's samples only, as the paper's code (MDGPS's default
   # also keeps the previous iteration's, sb3_mdgps/mdgps/mdgps.py, DEFAULT_S_STEP_HISTORY).
+  # With the history and Adam the network, zeroed by the first S-step as in every run with
+  # Adam, never revives (0.008 m after 22 iterations); with AdamW too, seeds 0 and 1 roll
+  # 10.5 and 12.0 m on Table I's normal trials instead of 19.1 and 19.0 (docs/mdgps.md).
   s_step_history: 0
   noise_smoothing: 2.0
   policy_train_steps: 5000
