@@ -111,6 +111,20 @@ SuperBall-v0/limited_warm_dr:
     observation_mode: limited
     domain_randomisation: true
 
+# limited_warm with only what the hardware stand-in adds that a simulator leaves out
+# randomised: the motors' lag (0-0.3 s, the stand-in's 0.2 s inside) and the accelerometer
+# filter (0-0.15 s, the stand-in's 0.1 s inside); the robot itself stays the training one
+# (results/transfer/README.md: seed 0 at 15 iterations rolls 21.72 m on Table I's normal
+# trials against the plain run's 21.39, and as far on the stand-in, 41.57 against 41.56 m).
+SuperBall-v0/limited_warm_dr_lag:
+  n_timesteps: 427500
+  policy_train_steps: 30000
+  env_kwargs:
+    observation_mode: limited
+    domain_randomisation:
+      motor_lag: [0.0, 0.3]
+      accel_filter: [0.0, 0.15]
+
 # limited_warm with a failed end cap in half the episodes (ours; the paper trained without
 # failures): each reset fails one end cap, drawn uniformly, with probability 0.5 (its
 # accelerometer frozen, its motor holding its reset angle; envs/superball/randomisation.py,
