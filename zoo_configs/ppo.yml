@@ -11,6 +11,8 @@ default:
 # 0.01), 600-step episodes.  Starting point of the continuous-control zoo settings with
 # normalised observations and rewards, the paper's 3 x 64 network for the actor, and a low
 # initial action std (log std -1): with std 1 around 0 the 12 cables mostly cancel out.
+# Untuned: a 32-trial study of rl-zoo's PPO ranges at 60,000 steps a trial found nothing that
+# rolls (best -0.008 m in 60 s; results/optimize/ppo_SuperBall-v0_60k/README.md).
 SuperBall-v0:
   policy: MlpPolicy
   n_timesteps: !!float 1e6
