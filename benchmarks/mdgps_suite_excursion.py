@@ -52,8 +52,7 @@ class _Recording(MDGPS):
                 "obs": obs, "mu": mu, "prec": prec,
                 "policy": copy.deepcopy(self.policy),
                 "rng": copy.deepcopy(self._state["rng"].bit_generator.state),
-                "residual": (np.mean([d["residual_var"] for d in data.values()], axis=0)
-                             if all("residual_var" in d for d in data.values()) else None),
+                "residual": self._residual_var(data),
             }
         return super()._s_step(data, controllers, remember)
 

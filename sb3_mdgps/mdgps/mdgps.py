@@ -916,9 +916,6 @@ class MDGPS(BaseAlgorithm):
         obs, mu, prec = (np.concatenate(parts) for parts in zip(*history, current, strict=True))
         if remember and self.s_step_history:
             self._state["s_step_history"] = [*history, current][-self.s_step_history:]
-        residual = None
-        if self.policy_var_rule == "residual" and all("residual_var" in d for d in data.values()):
-            residual = np.mean([d["residual_var"] for d in data.values()], axis=0)
         loss = train_global_policy(
             self.policy,
             obs,
@@ -928,13 +925,21 @@ class MDGPS(BaseAlgorithm):
             self.policy_train_steps,
             self.batch_size,
             self._state["rng"],
-            residual_var=residual,
+            residual_var=self._residual_var(data),
             min_var=self.min_policy_var,
             lr_decay=self.policy_lr_decay,
             var_precision=current[2],  # the variance follows this iteration's controllers
         )
         self._add_seconds("s_step", t0)
         return loss
+
+    def _residual_var(self, data: dict[Key, dict[str, Any]]) -> np.ndarray | None:
+        """The mean variance the policy's linearisations added (the "residual" rule's), or
+        None: the "precision" rule, or no linearisation yet."""
+        if self.policy_var_rule != "residual" or not all("residual_var" in d
+                                                         for d in data.values()):
+            return None
+        return np.mean([d["residual_var"] for d in data.values()], axis=0)
 
     def _s_step_data(
         self, data: dict[Key, dict[str, Any]], controllers: list[list[LinearGaussianPolicy]]
