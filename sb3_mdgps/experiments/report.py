@@ -128,7 +128,8 @@ def write_markdown(results: Sequence[ArmResult], path: Path, meta: dict[str, Any
     lines = [
         "# Table II: sequential local controllers against one long controller",
         "",
-        f"Command: `{meta.get('command', '?')}`"
+        ("Commands (merged): " if "merged" in meta else "Command: ")
+        + f"`{meta.get('command', '?')}`"
         + (f"; tables re-rendered with `{meta['rerendered']}`" if "rerendered" in meta else ""),
         "",
         "| | " + " | ".join(ARM_LABELS[a] for a in arms) + " |",
@@ -251,22 +252,60 @@ def write_outputs(results: Sequence[ArmResult], out: Path, meta: dict[str, Any])
     ]
 
 
+def merge_runs(folders: Sequence[Path], out: Path, config: Table2Config | None = None) -> list[ArmResult]:
+    """One Table II from runs made apart (say one process per arm on a 2-core machine): the
+    learning curves of every ``table.csv`` under ``folders``, written with their commands to
+    ``out``.  An (arm, seed) found in two folders is an error naming both."""
+    config = Table2Config() if config is None else config
+    results: list[ArmResult] = []
+    seen: dict[tuple[str, int], Path] = {}
+    commands: list[str] = []
+    wall: list[float] = []
+    for folder in map(Path, folders):
+        if not (folder / "table.csv").exists():
+            raise FileNotFoundError(f"{folder} holds no table.csv")
+        for r in read_csv(folder / "table.csv", config):
+            if (r.arm, r.seed) in seen:
+                raise ValueError(f"arm {r.arm!r}, seed {r.seed} is in both "
+                                 f"{seen[(r.arm, r.seed)]} and {folder}")
+            seen[(r.arm, r.seed)] = folder
+            results.append(r)
+        if (folder / "summary.json").exists():
+            meta = json.loads((folder / "summary.json").read_text()).get("meta", {})
+            commands.append(meta.get("command", "?"))
+            wall.append(float(meta.get("wall_s", float("nan"))))
+    # arms in the usual order, seeds ascending, whatever order the folders came in
+    results.sort(key=lambda r: (ARMS.index(r.arm) if r.arm in ARMS else len(ARMS), r.seed))
+    meta = {"command": "` and `".join(commands), "wall_s": wall,
+            "merged": [str(f) for f in folders], **settle_meta(config),
+            "rerendered": f"python -m sb3_mdgps.experiments.report {out} --merge "
+                          + " ".join(str(f) for f in folders)}
+    write_outputs(results, out, meta)
+    return results
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Re-render table.md, curve.png and summary.json of a run from its table.csv, with the
-    current convergence criterion: ``python -m sb3_mdgps.experiments.report results/table2``."""
+    current convergence criterion: ``python -m sb3_mdgps.experiments.report results/table2``;
+    with ``--merge A B``, first merge the runs in folders A and B into it."""
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m sb3_mdgps.experiments.report")
     p.add_argument("out", type=Path, help="folder holding table.csv (and summary.json)")
+    p.add_argument("--merge", type=Path, nargs="+", default=None, metavar="FOLDER",
+                   help="runs made apart (each a folder with table.csv) to merge into out")
     args = p.parse_args(argv)
     config = Table2Config()
-    results = read_csv(args.out / "table.csv", config)
-    meta: dict[str, Any] = {}
-    if (args.out / "summary.json").exists():
-        meta = json.loads((args.out / "summary.json").read_text()).get("meta", {})
-    meta.update(settle_meta(config))
-    meta["rerendered"] = f"python -m sb3_mdgps.experiments.report {args.out}"
-    write_outputs(results, args.out, meta)
+    if args.merge:
+        results = merge_runs(args.merge, args.out, config)
+    else:
+        results = read_csv(args.out / "table.csv", config)
+        meta: dict[str, Any] = {}
+        if (args.out / "summary.json").exists():
+            meta = json.loads((args.out / "summary.json").read_text()).get("meta", {})
+        meta.update(settle_meta(config))
+        meta["rerendered"] = f"python -m sb3_mdgps.experiments.report {args.out}"
+        write_outputs(results, args.out, meta)
     for line in summary_lines(results):
         print(line)
 

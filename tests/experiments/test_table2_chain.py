@@ -11,7 +11,7 @@ import pytest
 
 import envs  # noqa: F401  (registers SuperBall-v0)
 from sb3_mdgps.experiments.chain import sample_chain
-from sb3_mdgps.experiments.report import read_csv, write_outputs
+from sb3_mdgps.experiments.report import merge_runs, read_csv, write_outputs
 from sb3_mdgps.experiments.table2 import Table2Config, run_arm
 from sb3_mdgps.local import LinearGaussianPolicy
 
@@ -140,3 +140,25 @@ def test_outputs_hold_every_iteration(small_run, tmp_path):
     assert [r.records[-1].segments_trained for r in back] == [
         r.records[-1].segments_trained for r in results
     ]
+
+
+def test_runs_made_apart_merge_into_one_table(small_run, tmp_path):
+    """One process per arm (the 2-core recipe), then one Table II from both folders."""
+    config, (seq, single) = small_run
+    write_outputs([single], tmp_path / "b", {"command": "python -m x --arms single"})
+    write_outputs([seq], tmp_path / "a", {"command": "python -m x --arms sequential"})
+    merged = merge_runs([tmp_path / "b", tmp_path / "a"], tmp_path / "t2", config)
+    assert [(r.arm, r.seed) for r in merged] == [("sequential", 0), ("single", 0)]
+    with open(tmp_path / "t2" / "table.csv") as f:
+        rows = list(csv.DictReader(f))
+    got = [float(r["distance_10s"]) for r in rows]
+    want = [rec.distance_10s for res in (seq, single) for rec in res.records]
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    md = (tmp_path / "t2" / "table.md").read_text()
+    assert "`python -m x --arms single` and `python -m x --arms sequential`" in md
+    # the same arm and seed twice is an error naming both folders
+    with pytest.raises(ValueError, match=r"'sequential', seed 0 .* both"):
+        merge_runs([tmp_path / "a", tmp_path / "t2"], tmp_path / "t3", config)
+    assert not (tmp_path / "t3").exists()
+    with pytest.raises(FileNotFoundError, match="no table.csv"):
+        merge_runs([tmp_path / "missing"], tmp_path / "t4", config)
