@@ -70,7 +70,7 @@ def perturb(module: th.nn.Module, original: list[th.Tensor], eps: float,
             gen: th.Generator) -> None:
     """Set every parameter to its original value times (1 + eps * N(0, 1))."""
     with th.no_grad():
-        for p, p0 in zip(module.parameters(), original):
+        for p, p0 in zip(module.parameters(), original, strict=True):
             p.copy_(p0 * (1.0 + eps * th.randn(p0.shape, generator=gen, dtype=p0.dtype)))
 
 

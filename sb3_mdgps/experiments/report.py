@@ -252,7 +252,9 @@ def write_outputs(results: Sequence[ArmResult], out: Path, meta: dict[str, Any])
     ]
 
 
-def merge_runs(folders: Sequence[Path], out: Path, config: Table2Config | None = None) -> list[ArmResult]:
+def merge_runs(
+    folders: Sequence[Path], out: Path, config: Table2Config | None = None
+) -> list[ArmResult]:
     """One Table II from runs made apart (say one process per arm on a 2-core machine): the
     learning curves of every ``table.csv`` under ``folders``, written with their commands to
     ``out``.  An (arm, seed) found in two folders is an error naming both."""

@@ -41,6 +41,7 @@ from sb3_mdgps.experiments.records import (
     summarise_arm,
 )
 from sb3_mdgps.experiments.trajopt import SegmentLearner, TrajOptConfig
+from sb3_mdgps.local import LinearGaussianPolicy
 
 __all__ = [
     "ARMS",
@@ -51,6 +52,7 @@ __all__ = [
     "make_env",
     "run_arm",
     "run_table2",
+    "save_controllers",
     "summarise_arm",
     "main",
 ]
@@ -63,19 +65,42 @@ def make_env(config: Table2Config) -> gym.Env:
     return gym.make("SuperBall-v0", **config.env_kwargs)
 
 
+def save_controllers(path: Path, controllers: Sequence[LinearGaussianPolicy], face: int) -> Path:
+    """Save a chain's controllers as an MDGPS model of the one condition ``face``, so an MDGPS
+    run on that face starts from them (``-params init_controllers:<path>``), as the paper's
+    code loaded controllers pretrained by trajectory optimisation alone (its LQR-only runs)
+    for some of its segments.  Only the controllers are meant to be read back; the model's
+    network is untrained."""
+    from sb3_mdgps import MDGPS
+
+    env = gym.make("SuperBall-v0", observation_mode="state", initial_faces=[face])
+    try:
+        model = MDGPS("MlpPolicy", env, n_segments=len(controllers),
+                      segment_steps=controllers[0].T, init_controllers=[list(controllers)])
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model.save(path)
+    finally:
+        env.close()
+    return path.with_suffix(".zip")
+
+
 def run_arm(
     arm: str,
     seed: int,
     config: Table2Config,
     env: gym.Env | None = None,
     log: Callable[[str], None] | None = None,
+    save_to: Path | None = None,
 ) -> ArmResult:
-    """Train one arm from ``config.face`` for ``config.n_iterations`` iterations."""
+    """Train one arm from ``config.face`` for ``config.n_iterations`` iterations; with
+    ``save_to``, save its final controllers there as ``<arm>_seed_<seed>.zip``
+    (:func:`save_controllers`)."""
     config.horizons(arm)  # validates the arm name
     own_env = env is None
     env = make_env(config) if env is None else env
     try:
-        return _run_arm(arm, seed, config, env, log)
+        return _run_arm(arm, seed, config, env, log, save_to)
     finally:
         if own_env:
             env.close()
@@ -87,6 +112,7 @@ def _run_arm(
     config: Table2Config,
     env: gym.Env,
     log: Callable[[str], None] | None,
+    save_to: Path | None = None,
 ) -> ArmResult:
     horizons = config.horizons(arm)
     raw = env.unwrapped
@@ -152,6 +178,9 @@ def _run_arm(
                 f"trained {n_train} mult {', '.join(f'{m:.2f}' for m in mults)} "
                 f"{rec.wall_s:.1f}s"
             )
+    if save_to is not None:
+        save_controllers(Path(save_to) / f"{arm}_seed_{seed}",
+                         [lr.controller for lr in learners], config.face)
     return summarise_arm(records, config)
 
 
@@ -161,6 +190,7 @@ def run_table2(
     arms: Sequence[str] = ARMS,
     log: Callable[[str], None] | None = print,
     on_result: Callable[[list[ArmResult]], None] | None = None,
+    save_to: Path | None = None,
 ) -> list[ArmResult]:
     """Both arms for every seed (seed by seed, so a cut-short run stays balanced), one
     environment reused throughout; ``on_result`` gets the results so far after each arm."""
@@ -169,7 +199,7 @@ def run_table2(
     try:
         for seed in seeds:
             for arm in arms:
-                results.append(run_arm(arm, seed, config, env, log))
+                results.append(run_arm(arm, seed, config, env, log, save_to))
                 if on_result is not None:
                     on_result(results)
         return results
@@ -192,6 +222,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--samples", type=int, default=15)
     p.add_argument("--init-var", type=float, default=TrajOptConfig.init_var)
     p.add_argument("--kl-step", type=float, default=TrajOptConfig.base_kl_step)
+    p.add_argument("--save-controllers", type=Path, default=None, metavar="DIR",
+                   help="save each arm's final controllers as DIR/<arm>_seed_<seed>.zip, an "
+                        "MDGPS model an MDGPS run can start from (init_controllers)")
     return p.parse_args(argv)
 
 
@@ -231,7 +264,8 @@ def main(argv: Sequence[str] | None = None) -> list[ArmResult]:
 
     # One BLAS thread: the fits are small, and the run is sized for one core.
     with threadpool_limits(limits=1):
-        results = run_table2(args.seeds, config, args.arms, on_result=save)
+        results = run_table2(args.seeds, config, args.arms, on_result=save,
+                             save_to=args.save_controllers)
     for line in summary_lines(results):
         print(line)
     return results

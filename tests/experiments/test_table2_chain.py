@@ -162,3 +162,27 @@ def test_runs_made_apart_merge_into_one_table(small_run, tmp_path):
     assert not (tmp_path / "t3").exists()
     with pytest.raises(FileNotFoundError, match="no table.csv"):
         merge_runs([tmp_path / "missing"], tmp_path / "t4", config)
+
+
+def test_saved_chain_warm_starts_an_mdgps_run(env, tmp_path):
+    """A chain trained alone, saved, is what an MDGPS run on that face starts from."""
+    from sb3_mdgps import MDGPS
+
+    config = Table2Config(segment_steps=3, n_iterations=2, n_samples=2, settle_tail=2)
+    run_arm("sequential", 0, config, env, save_to=tmp_path)
+    path = tmp_path / "sequential_seed_0.zip"
+    assert path.exists()
+    saved = MDGPS.load(path, device="cpu").controllers
+    run_env = gym.make("SuperBall-v0", observation_mode="limited", initial_faces=[0])
+    try:
+        model = MDGPS("MlpPolicy", run_env, n_segments=2, segment_steps=3, n_samples=2,
+                      init_controllers=str(path))
+        got = model.controllers
+    finally:
+        run_env.close()
+    assert len(got) == 1 and len(got[0]) == 2
+    for a, b in zip(got[0], saved[0], strict=True):
+        np.testing.assert_array_equal(a.K, b.K)
+        np.testing.assert_array_equal(a.k, b.k)
+    # trained: segment 1's controller is no longer the zero-mean initial one
+    assert np.abs(saved[0][0].k).max() > 0
