@@ -255,6 +255,7 @@ def main(argv: Sequence[str] | None = None) -> list[ArmResult]:
             f"--init-var {args.init_var}",
             f"--kl-step {args.kl_step}",
         ]
+        + ([f"--save-controllers {args.save_controllers}"] if args.save_controllers else [])
     )
 
     def save(results: list[ArmResult]) -> None:
