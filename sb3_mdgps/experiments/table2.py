@@ -71,7 +71,7 @@ def save_controllers(path: Path, controllers: Sequence[LinearGaussianPolicy], fa
     code loaded controllers pretrained by trajectory optimisation alone (its LQR-only runs)
     for some of its segments.  Only the controllers are meant to be read back; the model's
     network is untrained."""
-    from sb3_mdgps import MDGPS
+    from sb3_mdgps.mdgps import MDGPS
 
     env = gym.make("SuperBall-v0", observation_mode="state", initial_faces=[face])
     try:
