@@ -40,7 +40,7 @@ def policy_distances(model: MDGPS, env: gym.Env, n_segments: int, steps: int,
     for _ in range(n_segments):
         for _ in range(steps):
             action, _ = model.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(action)
+            obs, _, terminated, _, info = env.step(action)
             if terminated:
                 raise RuntimeError("the episode terminated")
         out.append(float(info["distance"]) - d0)
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
     model = MDGPS.load(args.model, device="cpu")
-    controllers = model._train_state["controllers"][args.condition]
+    controllers = model.controllers[args.condition]
     steps = model.segment_steps
     env = gym.make("SuperBall-v0", **args.env_kwargs)
     try:

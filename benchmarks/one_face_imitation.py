@@ -84,6 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     rows, L = chain_data(args.controllers, args.face, args.chains, args.seed)
     U = np.stack([r[4] for r in rows])
     test = np.array([r[0] >= args.chains - args.held_out for r in rows])
+    test_segment = np.array([r[1] for r in rows])[test]
     results = {}
     for kind in FEATURES:
         X = features(rows, kind, L)
@@ -93,9 +94,7 @@ def main(argv: list[str] | None = None) -> None:
         pred = np.clip(net.predict(scaler.transform(X[test])), -1, 1)
         miss = pred - U[test]
         r2 = 1.0 - np.sum(miss**2) / np.sum((U[test] - U[test].mean(axis=0)) ** 2)
-        per_seg = [float(np.sqrt(np.mean(miss[[r[1] == seg for r, h in zip(rows, test,
-                                                                          strict=True) if h]]
-                                          ** 2))) for seg in range(L)]
+        per_seg = [float(np.sqrt(np.mean(miss[test_segment == seg] ** 2))) for seg in range(L)]
         results[kind] = {"held_out_r2": float(r2), "miss_rms": float(np.sqrt(np.mean(miss**2))),
                          "miss_rms_per_segment": per_seg}
         print(f"{kind:20s} held-out R^2 {r2:5.2f}, miss rms {np.sqrt(np.mean(miss**2)):.2f} "

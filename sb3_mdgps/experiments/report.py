@@ -252,6 +252,12 @@ def write_outputs(results: Sequence[ArmResult], out: Path, meta: dict[str, Any])
     ]
 
 
+def read_meta(folder: Path) -> dict[str, Any]:
+    """The ``meta`` a run recorded in its ``summary.json`` (empty when it has none)."""
+    path = Path(folder) / "summary.json"
+    return json.loads(path.read_text()).get("meta", {}) if path.exists() else {}
+
+
 def merge_runs(
     folders: Sequence[Path], out: Path, config: Table2Config | None = None
 ) -> list[ArmResult]:
@@ -273,9 +279,9 @@ def merge_runs(
             seen[(r.arm, r.seed)] = folder
             results.append(r)
         if (folder / "summary.json").exists():
-            meta = json.loads((folder / "summary.json").read_text()).get("meta", {})
-            commands.append(meta.get("command", "?"))
-            wall.append(float(meta.get("wall_s", float("nan"))))
+            recorded = read_meta(folder)
+            commands.append(recorded.get("command", "?"))
+            wall.append(float(recorded.get("wall_s", float("nan"))))
     # arms in the usual order, seeds ascending, whatever order the folders came in
     results.sort(key=lambda r: (ARMS.index(r.arm) if r.arm in ARMS else len(ARMS), r.seed))
     meta = {"command": "` and `".join(commands), "wall_s": wall,
@@ -302,9 +308,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         results = merge_runs(args.merge, args.out, config)
     else:
         results = read_csv(args.out / "table.csv", config)
-        meta: dict[str, Any] = {}
-        if (args.out / "summary.json").exists():
-            meta = json.loads((args.out / "summary.json").read_text()).get("meta", {})
+        meta = read_meta(args.out)
         meta.update(settle_meta(config))
         meta["rerendered"] = f"python -m sb3_mdgps.experiments.report {args.out}"
         write_outputs(results, args.out, meta)
