@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from sb3_mdgps.evaluation import evaluate
 from sb3_mdgps.zoo.config import build_config
@@ -35,6 +36,13 @@ MANIFEST = "benchmark.json"
 CONTROL_DT = 0.1
 #: Env steps of the paper's SUPERball MDGPS schedule (35 iterations, see zoo_configs/mdgps.yml).
 PAPER_MDGPS_STEPS = 292_500
+#: Spec fields every part of a merged benchmark shares (algos, seeds, variants may differ).
+SHARED_FIELDS = ("env", "budget", "eval_freq", "eval_trials", "eval_seconds", "eval_seed",
+                 "scenario", "env_kwargs", "conf_dir", "threads")
+#: A run folder's ``args.yml`` key and the spec field it must equal to join a benchmark.
+RUN_PROTOCOL = {"env": "env", "eval_freq": "eval_freq", "eval_trials": "eval_trials",
+                "eval_seconds": "eval_seconds", "eval_seed": "eval_seed",
+                "eval_scenario": "scenario", "env_kwargs": "env_kwargs"}
 
 
 @dataclass
@@ -125,6 +133,104 @@ def run_benchmark(
     return summarize(out)
 
 
+def run_settings(run_dir: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A run folder's recorded ``args.yml`` and ``config.yml``: in ``<run>/<env>/`` as the
+    runner writes them, or in ``<run>/`` as results/ keeps a run's light files."""
+    run_dir = Path(run_dir)
+    for folder in [run_dir, *sorted(p for p in run_dir.glob("*") if p.is_dir())]:
+        if (folder / "args.yml").is_file() and (folder / "config.yml").is_file():
+            return (yaml.safe_load((folder / "args.yml").read_text()),
+                    yaml.safe_load((folder / "config.yml").read_text()))
+    raise FileNotFoundError(f"{run_dir} holds no args.yml and config.yml (not a run folder?)")
+
+
+def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any]) -> int:
+    """The seed of a run made outside the benchmark, after checking that it ran the
+    benchmark's protocol (env, budget, evaluations, variant, no overrides)."""
+    args, config = run_settings(run_dir)
+    wrong = [f"{key}={args.get(key)!r} (benchmark: {spec[field]!r})"
+             for key, field in RUN_PROTOCOL.items() if args.get(key) != spec[field]]
+    if args.get("algo") != algo:
+        wrong.append(f"algo={args.get('algo')!r} (given as {algo!r})")
+    if args.get("variant") != spec["variants"].get(algo):
+        wrong.append(f"variant={args.get('variant')!r} "
+                     f"(benchmark: {spec['variants'].get(algo)!r})")
+    if args.get("hyperparams"):
+        wrong.append(f"hyperparams={args['hyperparams']!r} (benchmark: none)")
+    if int(config.get("n_timesteps", -1)) != spec["budget"]:
+        wrong.append(f"n_timesteps={config.get('n_timesteps')!r} (benchmark: {spec['budget']})")
+    if wrong:
+        raise ValueError(f"run {run_dir} did not run the benchmark's protocol: "
+                         + "; ".join(wrong))
+    return int(args["seed"])
+
+
+def merge_benchmarks(
+    parts: Sequence[str | Path], out: str | Path,
+    runs: Mapping[str, Sequence[str | Path]] | None = None, command: str = "",
+) -> dict[str, Any]:
+    """One benchmark from parts run apart (one process per core) and from runs made outside
+    it (``runs``: algo -> run folders, e.g. a training run of the same protocol), checked to
+    share the protocol; summarised into ``out``.  An (algo, seed) met twice is an error
+    naming both places, and nothing is written before every check has passed."""
+    manifests = []
+    for part in map(Path, parts):
+        if not (part / MANIFEST).is_file():
+            raise FileNotFoundError(f"{part} holds no {MANIFEST}")
+        manifests.append((part, json.loads((part / MANIFEST).read_text())))
+    if not manifests:
+        raise ValueError("merge needs at least one benchmark folder (its spec and reference)")
+    first_part, first = manifests[0]
+    spec = dict(first["spec"])
+    variants: dict[str, str] = {}
+    seen: dict[tuple[str, int], str] = {}
+    merged: dict[str, list[str]] = {}
+
+    def add(algo: str, run: str | Path, seed: int, where: str) -> None:
+        if (algo, seed) in seen:
+            raise ValueError(f"{algo} seed {seed} is in both {seen[(algo, seed)]} and {where}")
+        seen[(algo, seed)] = where
+        merged.setdefault(algo, []).append(str(run))
+
+    for part, manifest in manifests:
+        for name in SHARED_FIELDS:
+            if manifest["spec"].get(name) != spec.get(name):
+                raise ValueError(f"{part} has {name}={manifest['spec'].get(name)!r}, "
+                                 f"{first_part} {spec.get(name)!r}")
+        ref, ref0 = manifest.get("reference"), first.get("reference")
+        if (ref is None) != (ref0 is None) or (
+                ref is not None and not np.allclose(ref["distances"], ref0["distances"])):
+            raise ValueError(f"{part} and {first_part} have different reference trials")
+        for algo, variant in manifest["spec"].get("variants", {}).items():
+            if variants.setdefault(algo, variant) != variant:
+                raise ValueError(f"{algo} ran variant {variant!r} in {part}, "
+                                 f"{variants[algo]!r} elsewhere")
+        for algo, dirs in manifest["runs"].items():
+            for run in dirs:
+                add(algo, run, int(run_settings(run)[0]["seed"]), str(part))
+    spec["variants"] = variants
+    for algo, dirs in (runs or {}).items():
+        for run in dirs:
+            add(algo, run, _check_run_joins(algo, Path(run), spec), str(run))
+    order = list(dict.fromkeys([*spec["algos"], *(a for _, m in manifests for a in m["runs"]),
+                                *merged]))
+    spec["algos"] = [a for a in order if a in merged]
+    spec["seeds"] = sorted({seed for _, seed in seen})
+    for algo in merged:  # seeds ascending within each algo, whichever part ran them
+        merged[algo].sort(key=lambda r: int(run_settings(r)[0]["seed"]))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = {
+        "spec": spec, "command": command, "runs": merged, "reference": first.get("reference"),
+        "parts": [{"folder": str(p), "command": m.get("command", ""),
+                   "elapsed_s": m.get("elapsed_s"), "machine": m.get("machine", "")}
+                  for p, m in manifests],
+        "added_runs": {algo: [str(r) for r in dirs] for algo, dirs in (runs or {}).items()},
+    }
+    write_text(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    return summarize(out)
+
+
 def summarize(
     out: str | Path,
     runs: Mapping[str, Sequence[str | Path]] | None = None,
@@ -159,7 +265,17 @@ def summarize(
     table = markdown_table(summaries, seconds)
     curve_table = markdown_curve_table(summaries, grid)
     header = [f"# Benchmark {env}".rstrip(), ""]
-    if manifest.get("command"):
+    if manifest.get("parts"):
+        header += ["Run in parts, side by side, then merged:", "", "```bash"]
+        header += [p["command"] for p in manifest["parts"]] + [manifest.get("command", ""), "```"]
+        header += [""] + [f"- `{p['folder']}`: {p['elapsed_s']:.0f} s ({p['machine']})"
+                          for p in manifest["parts"] if p.get("elapsed_s")]
+        for algo, dirs in manifest.get("added_runs", {}).items():
+            header.append(f"- {algo}: training runs of the same protocol, "
+                          + ", ".join(f"`{d}`" for d in dirs))
+        header += ["", "Train times are wall-clock seconds without the evaluations; they follow "
+                   "the machine's load, so compare them within one benchmark only.", ""]
+    elif manifest.get("command"):
         header += ["Command:", "", "```bash", manifest["command"], "```", ""]
     if spec:
         header += [

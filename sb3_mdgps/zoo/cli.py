@@ -132,6 +132,11 @@ def _benchmark_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch/BLAS threads (equal for all)")
     p.add_argument("-f", "--log-folder", default=None, help="runs folder (default OUT/runs)")
     p.add_argument("--out", type=Path, default=Path("results/benchmark"))
+    p.add_argument("--merge", type=Path, nargs="+", default=None, metavar="FOLDER",
+                   help="train nothing: merge these benchmark folders (run apart, say one "
+                   "process per core) into --out")
+    p.add_argument("--add-runs", nargs="+", default=None, metavar="ALGO:RUN_DIR",
+                   help="with --merge: training runs of the same protocol to count as seeds")
 
 
 def _plot_parser(sub: argparse._SubParsersAction) -> None:
@@ -266,9 +271,29 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
-    from sb3_mdgps.zoo.benchmark import BenchmarkSpec, run_benchmark
+def _runs_by_name(items: list[str], option: str) -> dict[str, list[str]]:
+    """``ALGO:RUN_DIR`` items; a repeated name is more seeds, not an override."""
+    runs: dict[str, list[str]] = {}
+    for item in items:
+        algo, run_dir = _pair(item, option)
+        runs.setdefault(algo, []).append(run_dir)
+    return runs
 
+
+def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
+    from sb3_mdgps.zoo.benchmark import BenchmarkSpec, merge_benchmarks, run_benchmark
+
+    command = "python -m sb3_mdgps.zoo " + shlex.join(argv)
+    if args.add_runs and not args.merge:
+        raise ConfigError("--add-runs needs --merge (the benchmark folders it joins)")
+    if args.merge:
+        try:
+            merge_benchmarks(args.merge, args.out,
+                             _runs_by_name(args.add_runs or [], "--add-runs"), command)
+        except ValueError as exc:  # parts that do not fit together: a usage error
+            raise ConfigError(str(exc)) from exc
+        print((Path(args.out) / "summary.md").read_text())
+        return 0
     spec = BenchmarkSpec(
         env=args.env, algos=tuple(args.algos), budget=args.budget, seeds=tuple(args.seeds),
         eval_freq=args.eval_freq, eval_trials=args.eval_trials, eval_seconds=args.eval_seconds,
@@ -277,7 +302,6 @@ def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
         env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
         conf_dir=args.conf_dir, threads=args.threads,
     )
-    command = "python -m sb3_mdgps.zoo " + shlex.join(argv)
     summary = run_benchmark(spec, args.out, args.log_folder, command)
     print((Path(args.out) / "summary.md").read_text())
     return 0 if summary else 1
@@ -286,12 +310,7 @@ def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from sb3_mdgps.zoo.benchmark import summarize
 
-    runs = None
-    if args.runs:
-        runs = {}
-        for item in args.runs:  # not _pairs: a repeated name is more seeds, not an override
-            algo, run_dir = _pair(item, "--runs")
-            runs.setdefault(algo, []).append(run_dir)
+    runs = _runs_by_name(args.runs, "--runs") if args.runs else None
     summarize(args.out, runs, args.reference, args.seconds)
     print(f"wrote {args.out / 'learning_curves.png'}, summary.md, summary.json")
     return 0

@@ -191,3 +191,44 @@ def test_resume_drops_evaluations_after_the_checkpoint_and_continues_them(tmp_pa
     np.testing.assert_array_equal(after["timesteps"], [0, 8, 16, 24, 32])
     np.testing.assert_array_equal(after["results"][:3], before["results"][:3])
     assert np.all(np.diff(after["walltime"]) > 0)
+
+
+def test_merge_joins_parts_run_apart_and_a_training_run_of_the_same_protocol(tmp_path, conf_dir):
+    def spec(algos, seeds, **kw):
+        return BenchmarkSpec(algos=algos, budget=16, seeds=seeds, eval_freq=8, eval_trials=1,
+                             eval_seconds=0.3, conf_dir=str(conf_dir), **kw)
+
+    run_benchmark(spec(("sac",), (1,)), tmp_path / "a", command="part a")
+    run_benchmark(spec(("ppo",), (0, 1)), tmp_path / "b", command="part b")
+    extra = train(spec(("sac",), (0,)).options("sac", 0, tmp_path / "extra"))
+    out = tmp_path / "merged"
+    assert main(["benchmark", "--merge", str(tmp_path / "a"), str(tmp_path / "b"),
+                 "--add-runs", f"sac:{extra.root}", "--out", str(out)]) == 0
+    manifest = json.loads((out / "benchmark.json").read_text())
+    assert manifest["spec"]["algos"] == ["sac", "ppo"] and manifest["spec"]["seeds"] == [0, 1]
+    assert manifest["runs"]["sac"][0] == str(extra.root)  # seeds ascending within an algo
+    assert [p["command"] for p in manifest["parts"]] == ["part a", "part b"]
+    by_algo = {a["algo"]: a for a in json.loads((out / "summary.json").read_text())["algos"]}
+    assert by_algo["ppo"]["env_steps"] == [16, 16] and by_algo["sac"]["env_steps"] == [16, 16]
+    text = (out / "summary.md").read_text()
+    assert "part a\npart b\npython -m sb3_mdgps.zoo benchmark --merge" in text
+    assert "| ppo | 2 | 16 |" in text and "| sac | 2 | 16 |" in text
+
+
+def test_merge_refuses_a_seed_twice_and_a_run_of_another_protocol(tmp_path, conf_dir, capsys):
+    def spec(eval_trials=1):
+        return BenchmarkSpec(algos=("ppo",), budget=16, seeds=(0,), eval_freq=8,
+                             eval_trials=eval_trials, eval_seconds=0.3, conf_dir=str(conf_dir))
+
+    run_benchmark(spec(), tmp_path / "a")
+    out = tmp_path / "merged"
+    assert main(["benchmark", "--merge", str(tmp_path / "a"), str(tmp_path / "a"),
+                 "--out", str(out)]) == 2
+    assert f"ppo seed 0 is in both {tmp_path / 'a'} and {tmp_path / 'a'}" in capsys.readouterr().err
+    other = train(spec(eval_trials=2).options("ppo", 1, tmp_path / "extra"))
+    assert main(["benchmark", "--merge", str(tmp_path / "a"), "--add-runs",
+                 f"ppo:{other.root}", "--out", str(out)]) == 2
+    assert "eval_trials=2 (benchmark: 1)" in capsys.readouterr().err
+    assert main(["benchmark", "--add-runs", f"ppo:{other.root}", "--out", str(out)]) == 2
+    assert "--add-runs needs --merge" in capsys.readouterr().err
+    assert not out.exists()
