@@ -184,13 +184,13 @@ def merge_benchmarks(
     spec = dict(first["spec"])
     variants: dict[str, str] = {}
     seen: dict[tuple[str, int], str] = {}
-    merged: dict[str, list[str]] = {}
+    seeded: dict[str, list[tuple[int, str]]] = {}
 
     def add(algo: str, run: str | Path, seed: int, where: str) -> None:
         if (algo, seed) in seen:
             raise ValueError(f"{algo} seed {seed} is in both {seen[(algo, seed)]} and {where}")
         seen[(algo, seed)] = where
-        merged.setdefault(algo, []).append(str(run))
+        seeded.setdefault(algo, []).append((seed, str(run)))
 
     for part, manifest in manifests:
         for name in SHARED_FIELDS:
@@ -212,12 +212,11 @@ def merge_benchmarks(
     for algo, dirs in (runs or {}).items():
         for run in dirs:
             add(algo, run, _check_run_joins(algo, Path(run), spec), str(run))
-    order = list(dict.fromkeys([*spec["algos"], *(a for _, m in manifests for a in m["runs"]),
-                                *merged]))
-    spec["algos"] = [a for a in order if a in merged]
+    # the first part's algos first, then the others as met; seeds ascending within each algo,
+    # whichever part ran them
+    spec["algos"] = [a for a in dict.fromkeys([*spec["algos"], *seeded]) if a in seeded]
     spec["seeds"] = sorted({seed for _, seed in seen})
-    for algo in merged:  # seeds ascending within each algo, whichever part ran them
-        merged[algo].sort(key=lambda r: int(run_settings(r)[0]["seed"]))
+    merged = {algo: [run for _, run in sorted(pairs)] for algo, pairs in seeded.items()}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     manifest = {
