@@ -8,6 +8,10 @@ its ``_seed_N``) this prints and writes, over its seeds: the best training evalu
 where it came, the median change between consecutive training evaluations, and each Table I
 scenario's mean distance (per seed, and mean +- std over seeds).
 
+The PPO and SAC full-observation runs are the equal-budget benchmark's
+(results/benchmark/runs/<algo>_seed_N, the same files); they are listed as
+``ntrt_<algo>_full``.
+
     python benchmarks/ntrt_training_summary.py  # writes results/training/ntrt_summary.{md,json}
 """
 
@@ -20,7 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1] / "results" / "training"
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+ROOT = RESULTS / "training"
+BENCHMARK_RUNS = RESULTS / "benchmark" / "runs"
 SCENARIOS = ("normal", "noise_0", "noise_20", "heavy", "end_cap_failure", "uphill")
 
 
@@ -48,6 +54,10 @@ def main() -> None:
     for folder in sorted(ROOT.glob("ntrt_*_seed_*")):
         agent = re.sub(r"_seed_\d+$", "", folder.name)
         agents[agent].append(run_summary(folder))
+    for folder in sorted(BENCHMARK_RUNS.glob("*_seed_*")):
+        algo = re.sub(r"_seed_\d+$", "", folder.name)
+        if algo != "mdgps":  # MDGPS's benchmark runs are the training runs above
+            agents[f"ntrt_{algo}_full"].append(run_summary(folder))
     lines = ["| agent | seeds | best training eval (m, per seed) | median change between "
              "evaluations (m) | " + " | ".join(SCENARIOS) + " |",
              "|---|---|---|---|" + "---:|" * len(SCENARIOS)]
