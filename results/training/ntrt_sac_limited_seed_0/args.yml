@@ -10,8 +10,8 @@ eval_seed: 0
 eval_trials: 5
 hyperparams: {}
 log_folder: logs
-n_timesteps: 150000
-save_freq: 15000
+n_timesteps: 292500
+save_freq: 25000
 seed: 0
 threads: 1
 variant: limited
