@@ -20,6 +20,12 @@ changes:
   decades of a log-uniform range would take 40 % of the random start-up trials, at rates
   Adam rarely trains with.
 
+``sac_cpu`` is rl-zoo's SAC space less its corner that is costly on a CPU: batch sizes up to
+512 (not 1024 and 2048) and no 400 x 300 network.  With one gradient step per env step, a
+60,000-step SuperBall-v0 trial on one core takes 6-137 min in rl-zoo's space (22 min on
+average over its choices) and 6-26 min (10 on average) in this one
+(``benchmarks/sac_step_cost.py``, ``benchmarks/results/sac_step_cost.json``).
+
 MDGPS's ranges are centred on its SuperBall-v0 defaults and bounded by the runs of
 results/training/README.md (full observation, 292,500 steps):
 
@@ -70,6 +76,11 @@ PPO_NET_ARCHS: dict[str, list[int]] = {
 SAC_NET_ARCHS: dict[str, list[int]] = {
     "small": [64, 64], "medium": [256, 256], "big": [400, 300], "paper": [64, 64, 64],
 }
+#: rl-zoo's SAC batch sizes, and those of ``sac_cpu`` (at most 512).
+SAC_BATCH_SIZES = (16, 32, 64, 128, 256, 512, 1024, 2048)
+SAC_CPU_BATCH_SIZES = tuple(b for b in SAC_BATCH_SIZES if b <= 512)
+#: ``sac_cpu``'s architectures: rl-zoo's without the 400 x 300 network.
+SAC_CPU_NET_ARCHS = tuple(k for k in SAC_NET_ARCHS if k != "big")
 ACTIVATIONS = {"tanh": "nn.Tanh", "relu": "nn.ReLU"}
 
 Sampler = Callable[["optuna.Trial", RunConfig], dict[str, Any]]
@@ -122,17 +133,18 @@ def sample_ppo(trial: optuna.Trial, base: RunConfig) -> dict[str, Any]:
     }
 
 
-def sample_sac(trial: optuna.Trial, base: RunConfig) -> dict[str, Any]:
-    """rl-zoo's SAC sampler (see the module's notes)."""
+def _sample_sac(trial: optuna.Trial, batch_sizes: list[int],
+                net_archs: list[str]) -> dict[str, Any]:
+    """rl-zoo's SAC sampler over the given batch sizes and architectures."""
     gamma = trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999])
     learning_rate = trial.suggest_float("learning_rate", 1e-5, 1e-2, log=True)
-    batch_size = trial.suggest_categorical("batch_size", [16, 32, 64, 128, 256, 512, 1024, 2048])
+    batch_size = trial.suggest_categorical("batch_size", batch_sizes)
     buffer_size = trial.suggest_categorical("buffer_size", [10_000, 100_000, 1_000_000])
     learning_starts = trial.suggest_categorical("learning_starts", [0, 1000, 10_000, 20_000])
     train_freq = trial.suggest_categorical("train_freq", [1, 4, 8, 16, 32, 64, 128, 256, 512])
     tau = trial.suggest_categorical("tau", [0.001, 0.005, 0.01, 0.02, 0.05, 0.08])
     log_std_init = trial.suggest_float("log_std_init", -4.0, 1.0)
-    net_arch = trial.suggest_categorical("net_arch", list(SAC_NET_ARCHS))
+    net_arch = trial.suggest_categorical("net_arch", net_archs)
     return {
         "gamma": gamma,
         "learning_rate": learning_rate,
@@ -147,6 +159,16 @@ def sample_sac(trial: optuna.Trial, base: RunConfig) -> dict[str, Any]:
             f"dict(log_std_init={_float_text(log_std_init)}, net_arch={SAC_NET_ARCHS[net_arch]})"
         ),
     }
+
+
+def sample_sac(trial: optuna.Trial, base: RunConfig) -> dict[str, Any]:
+    """rl-zoo's SAC sampler (see the module's notes)."""
+    return _sample_sac(trial, list(SAC_BATCH_SIZES), list(SAC_NET_ARCHS))
+
+
+def sample_sac_cpu(trial: optuna.Trial, base: RunConfig) -> dict[str, Any]:
+    """rl-zoo's SAC sampler without its CPU-expensive corner (see the module's notes)."""
+    return _sample_sac(trial, list(SAC_CPU_BATCH_SIZES), list(SAC_CPU_NET_ARCHS))
 
 
 def _base_mapping(base: RunConfig, key: str) -> dict[str, Any]:
@@ -189,6 +211,8 @@ def sample_mdgps(trial: optuna.Trial, base: RunConfig) -> dict[str, Any]:
 SEARCH_SPACES: dict[str, SearchSpace] = {
     "ppo": SearchSpace("ppo", "ppo", sample_ppo, "rl-zoo's PPO ranges"),
     "sac": SearchSpace("sac", "sac", sample_sac, "rl-zoo's SAC ranges"),
+    "sac_cpu": SearchSpace("sac_cpu", "sac", sample_sac_cpu,
+                           "rl-zoo's SAC ranges, batches <= 512, no 400 x 300 network"),
     "mdgps": SearchSpace("mdgps", "mdgps", sample_mdgps,
                          "MDGPS's step, samples, S-step, dynamics fit, priors and noise"),
 }

@@ -313,3 +313,21 @@ def test_search_spaces_draw_valid_superball_configs(algo):
             assert config.algo_kwargs["batch_size"] <= drawn["n_steps"] * config.n_envs
         if algo == "mdgps":
             assert config.algo_kwargs["dynamics_prior_kwargs"]["projection_dim"] == 16
+
+
+def test_sac_cpu_space_keeps_off_the_costly_corner():
+    """``sac_cpu`` draws valid SAC configs, never a batch over 512 or the 400 x 300 network,
+    and otherwise spans rl-zoo's choices (its batch sizes up to 512, its other networks)."""
+    plan = plan_study(StudyOptions(TrainOptions(algo="sac", env="SuperBall-v0"),
+                                   search_space="sac_cpu"))
+    assert plan.space.name == "sac_cpu"
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=2))
+    batches, archs = set(), set()
+    for _ in range(200):
+        drawn = plan.space.sample(study.ask(), plan.config)
+        config = build_config("sac", "SuperBall-v0", default_config_dir() / "sac.yml",
+                              hyperparams=drawn)
+        batches.add(config.algo_kwargs["batch_size"])
+        archs.add(str(config.algo_kwargs["policy_kwargs"]["net_arch"]))
+    assert batches == {16, 32, 64, 128, 256, 512}
+    assert archs == {"[64, 64]", "[256, 256]", "[64, 64, 64]"}
