@@ -27,7 +27,7 @@ import numpy as np
 
 from envs.superball.geometry import N_NODES
 from envs.superball.sensors import end_cap_sensor_mask
-from sb3_mdgps.evaluation.agents import builtin_specs, discover_specs
+from sb3_mdgps.evaluation.agents import specs_by_name
 from sb3_mdgps.evaluation.harness import (
     EvalScenario,
     evaluate,
@@ -71,10 +71,10 @@ def main(argv: list[str] | None = None) -> None:
                         help="fail the sensors and the motor of each cap apart")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
-    specs = {s.name: s for s in [*discover_specs(args.models), *builtin_specs()]}
-    unknown = [a for a in args.agents if a not in specs]
-    if unknown:
-        raise SystemExit(f"unknown agents {unknown}; known: {sorted(specs)}")
+    try:
+        specs = specs_by_name(args.agents, args.models)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     results_dir = ROOT / "benchmarks" / "results"
     if args.split:
         split: dict[str, dict[str, dict[str, float]]] = {}

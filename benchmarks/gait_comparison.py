@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 
 import envs  # noqa: E402,F401  (registers SuperBall-v0)
 from envs.superball.state import MOTOR_POS, NODE_POS  # noqa: E402
-from sb3_mdgps.evaluation import builtin_specs, discover_specs  # noqa: E402
+from sb3_mdgps.evaluation.agents import specs_by_name  # noqa: E402
 
 SECONDS, CONTROL_HZ, N_FACES = 60, 10, 6
 AT_BOUND = 0.98
@@ -115,10 +115,10 @@ def main() -> None:
     parser.add_argument("--hold", type=int, default=3)
     parser.add_argument("--out", default="benchmarks/results/gait_comparison.json")
     args = parser.parse_args()
-    specs = {s.name: s for s in builtin_specs() + discover_specs(args.models_dir)}
-    unknown = [a for a in args.agents if a not in specs]
-    if unknown:
-        parser.error(f"unknown agents {unknown}; valid: {', '.join(sorted(specs))}")
+    try:
+        specs = specs_by_name(args.agents, args.models_dir)
+    except ValueError as exc:
+        parser.error(str(exc))
     if args.hold < 1:
         parser.error(f"--hold must be >= 1, got {args.hold}")
     path = Path(args.out)

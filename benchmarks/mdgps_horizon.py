@@ -32,7 +32,7 @@ from model_results import record_model_run  # noqa: E402  (benchmarks/)
 
 import envs  # noqa: E402,F401  (registers SuperBall-v0)
 from sb3_mdgps import MDGPS  # noqa: E402
-from sb3_mdgps.evaluation import builtin_specs, discover_specs  # noqa: E402
+from sb3_mdgps.evaluation.agents import specs_by_name  # noqa: E402
 
 SECONDS, WINDOW_SECONDS, CONTROL_HZ = 60, 10, 10
 
@@ -75,10 +75,10 @@ def main() -> None:
         model = MDGPS.load(args.model, env=env, device="cpu")
         num_timesteps = int(model.num_timesteps)
     else:
-        specs = {s.name: s for s in builtin_specs() + discover_specs(args.models_dir)}
-        if args.agent not in specs:
-            parser.error(f"unknown agent {args.agent!r}; valid: {', '.join(sorted(specs))}")
-        model = specs[args.agent].build()
+        try:
+            model = specs_by_name([args.agent], args.models_dir)[args.agent].build()
+        except ValueError as exc:
+            parser.error(str(exc))
         env = gym.make("SuperBall-v0", **model.env_kwargs)
         num_timesteps = None
     d = window_distances(model, env, args.seed)

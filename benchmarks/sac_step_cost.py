@@ -33,9 +33,8 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.logger import configure  # noqa: E402
 
 import envs  # noqa: E402,F401  (registers SuperBall-v0)
-from sb3_mdgps.zoo.search_spaces import SAC_NET_ARCHS  # noqa: E402
+from sb3_mdgps.zoo.search_spaces import SAC_BATCH_SIZES, SAC_NET_ARCHS  # noqa: E402
 
-BATCH_SIZES = (16, 32, 64, 128, 256, 512, 1024, 2048)  # rl-zoo's choices
 TRIAL_STEPS = 60_000
 FILL_STEPS = 2_100  # more than the largest batch
 
@@ -73,7 +72,7 @@ def main() -> None:
             model.replay_buffer.add(obs[None], next_obs[None], action[None],
                                     np.array([reward]), np.array([term]), [info])
             obs = next_obs if not (term or trunc) else env.reset()[0]
-        for batch in BATCH_SIZES:
+        for batch in SAC_BATCH_SIZES:
             times = []
             for _ in range(args.repeats):
                 t0 = time.perf_counter()

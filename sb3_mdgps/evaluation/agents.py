@@ -98,3 +98,13 @@ def discover_specs(models_dir: str | Path) -> list[AgentSpec]:
             spec = AgentSpec(meta_path.stem, kind, str(meta_path.with_suffix("")), skip)
         specs.append(spec)
     return specs
+
+
+def specs_by_name(names: list[str], models_dir: str | Path) -> dict[str, AgentSpec]:
+    """The agents ``names`` among the built-in baselines and those of ``models_dir``; a name
+    that is neither is a :class:`ValueError` listing the available ones."""
+    specs = {s.name: s for s in [*discover_specs(models_dir), *builtin_specs()]}
+    unknown = [n for n in names if n not in specs]
+    if unknown:
+        raise ValueError(f"unknown agents {unknown}; available: {sorted(specs)}")
+    return {n: specs[n] for n in names}

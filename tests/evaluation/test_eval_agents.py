@@ -50,3 +50,16 @@ def test_a_zoo_run_is_an_agent_of_the_table(tmp_path):
     via_spec = evaluate(agent, "normal", n_trials=1, seconds=0.3, seed=2)
     np.testing.assert_array_equal(direct.trials[0].com_path, via_spec.trials[0].com_path)
     assert agent.obs_normalizer is not None  # the run's VecNormalize statistics came along
+
+
+def test_agents_are_looked_up_by_name_among_the_builtins_and_a_models_directory(tmp_path):
+    from sb3_mdgps.evaluation.agents import specs_by_name
+
+    OpenLoopMeanAgent({0: np.zeros((3, 12))}).save(tmp_path / "open_loop_mean")
+    specs = specs_by_name(["open_loop_mean", "hand_engineered"], tmp_path)
+    assert list(specs) == ["open_loop_mean", "hand_engineered"]
+    assert specs["open_loop_mean"].kind == "open_loop"
+    assert specs["hand_engineered"].kind == "hand_engineered"
+    with pytest.raises(ValueError, match=r"unknown agents \['sac_full'\]; available: "
+                                         r"\['do_nothing', 'hand_engineered', 'open_loop_mean'\]"):
+        specs_by_name(["hand_engineered", "sac_full"], tmp_path)
