@@ -42,7 +42,7 @@ SuperBall-v0:
   # applies them (MDGPS's default fit_applied_actions).  Fitted to the network's unclipped
   # actions (outside the bounds at half the samples) the fitted closed loop grew 1.13-1.30x per
   # step and the C-step spent its budget on each segment's first second; best models of
-  # seeds 0-2 roll 14.7 m on Table I's trials instead of 12.5 m (results/training/README.md).
+  # seeds 0-2 roll 14.7 m on Table I's trials instead of 12.5 m (docs/history.md).
   fit_applied_actions: true
   # A fourth: each S-step decays its learning rate linearly to 0 (MDGPS's default
   # policy_lr_decay).  At the paper's constant 1e-3 with batches of 25 the network handed on is

@@ -23,7 +23,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--models", type=Path, default=None,
                    help="saved agents directory (default: ./models if it exists; one given "
                    "must exist)")
-    p.add_argument("--out", type=Path, default=Path("results/table1"), help="output directory")
+    p.add_argument("--out", type=Path, default=Path("results/table1_ntrt"), help="output directory")
     p.add_argument("--trials", type=int, default=5, help="trials per cell (paper: 5)")
     p.add_argument("--seconds", type=float, default=60.0, help="seconds per trial (paper: 60)")
     p.add_argument("--seed", type=int, default=0)

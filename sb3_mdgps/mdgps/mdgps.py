@@ -117,7 +117,7 @@ DEFAULT_S_STEP_HISTORY = 1
 STEP_RULES = ("laplace", "samples")
 #: How the S-step sets the global policy's action variance (``MDGPS(policy_var_rule=...)``,
 #: :func:`sb3_mdgps.mdgps.supervised.policy_action_var`).  SuperBall-v0 with the paper's
-#: schedule (results/training/README.md): under "precision" the variance grew every
+#: schedule (docs/history.md, the earlier robot model): under "precision" the variance grew every
 #: iteration (1.0 -> 1.8 by 112,500 steps, 2.4 by 148,500; actions in [-1, 1]) and the policy
 #: collapsed after its best (10.5 m in 60 s, then 0.4 m); under "residual" it stays below 1.
 POLICY_VAR_RULES = ("precision", "residual")
@@ -132,7 +132,7 @@ POLICY_VAR_RULES = ("precision", "residual")
 #: miss is 0.08 (0.42) (the iteration-15 checkpoint's samples,
 #: benchmarks/mdgps_linearisation.py).  With the "residual" variance rule beside it the
 #: seed-0 and seed-1 runs no longer collapse (seed 2 still declines); either alone still
-#: does (results/training/README.md).
+#: does (docs/history.md, "The MDGPS collapse").
 DEFAULT_POLICY_PRIOR_STRENGTH = 0.05
 #: Dynamics GMM prior of the paper's SUPERball runs: at most 40 clusters of at least 40
 #: [x, u, x'] tuples, from the 20 most recent trajectories (``dynamics_prior_kwargs``
@@ -230,7 +230,7 @@ class MDGPS(BaseAlgorithm):
         minibatch steps (the paper's code keeps it constant, ``False``), so the network an
         S-step hands on is not the last noisy minibatch step's: on SuperBall-v0 the 60-s
         distance of a constant-rate run swung between 5 and 14 m from one iteration to the
-        next (results/training/README.md).
+        next (docs/history.md, "The S-step's minibatch noise").
     :param policy_prior_strength: prior strength of the policy linearisation
         (:data:`DEFAULT_POLICY_PRIOR_STRENGTH`).
     :param dynamics_prior_kwargs: arguments of the dynamics' GMM prior

@@ -154,7 +154,7 @@ def _export_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="write a run's policy for the Table I runner")
     _add_run_selection(p, "export")
     p.add_argument("--out", type=Path, required=True,
-                   help="path without suffix, e.g. results/table1/models/mdgps_full_6")
+                   help="path without suffix, e.g. results/table1_ntrt/models/mdgps_full_6")
 
 
 def parser() -> argparse.ArgumentParser:

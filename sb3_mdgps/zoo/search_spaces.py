@@ -27,7 +27,7 @@ average over its choices) and 6-26 min (10 on average) in this one
 (``benchmarks/sac_step_cost.py``, ``benchmarks/results/sac_step_cost.json``).
 
 MDGPS's ranges are centred on its SuperBall-v0 defaults and bounded by the runs of
-results/training/README.md (full observation, 292,500 steps):
+docs/history.md (full observation, 292,500 steps, on the earlier robot model):
 
 ========================== ================= ===================================================
 hyperparameter             range             why
