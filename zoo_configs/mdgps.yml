@@ -1,7 +1,7 @@
 # MDGPS (sb3_mdgps.MDGPS) hyperparameters in rl-baselines3-zoo's format.
 # Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
 # Each env entry is complete on its own (it names its policy), so the file also works in
-# rl-baselines3-zoo, which reads the env's entry alone (README: "Hyperparameter search").
+# rl-baselines3-zoo, which reads the env's entry alone (docs/runner.md, "Hyperparameter search").
 # MDGPS samples through the gymnasium envs themselves: normalize must be false (the global
 # policy normalises its own inputs, frozen after the first S-step).  n_envs: N runs each
 # iteration's samples, dynamics fits and C-steps on N worker processes, one env each, with

@@ -1,7 +1,7 @@
 # PPO (stable-baselines3) hyperparameters in rl-baselines3-zoo's format.
 # Entries merge: default < <env id> < <env id>/<variant> (--variant) < command line.
 # Each env entry is complete on its own (it names its policy), so the file also works in
-# rl-baselines3-zoo, which reads the env's entry alone (README: "Hyperparameter search").
+# rl-baselines3-zoo, which reads the env's entry alone (docs/runner.md, "Hyperparameter search").
 
 default:
   policy: MlpPolicy
