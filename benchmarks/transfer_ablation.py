@@ -6,31 +6,33 @@ a simulator leaves out (lag, latency, lost commands, the accelerometer filter) a
 Each variant is the ``hardware`` or ``normal`` scenario with parameters fixed through
 ``domain_randomisation={name: [v, v]}`` (a range of one value), so nothing else changes.
 
-Run: ``python benchmarks/transfer_ablation.py [--agent mdgps_limited_6]``.  Writes
-``benchmarks/results/transfer_ablation.json`` and prints a Markdown table.
+Run: ``python benchmarks/transfer_ablation.py [--agent mdgps_limited_6] [--models DIR]
+[--variants NAME ...] [--out FILE]``.  Writes ``benchmarks/results/transfer_ablation.json``
+(or ``--out``) and prints a Markdown table.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 import envs  # noqa: F401  (registers SuperBall-v0)
-from envs.superball.params import HARDWARE, NORMAL
+from envs.superball.params import LAGGED, NORMAL
 from sb3_mdgps.evaluation.agents import discover_specs
 from sb3_mdgps.evaluation.harness import EvalScenario, evaluate
 
 RESULTS = Path(__file__).parent / "results"
 MODELS = Path(__file__).parents[1] / "results" / "table1_ntrt" / "models"
 
-_EFFECTS = {"motor_lag": [HARDWARE.motor_lag] * 2,
-            "command_latency": [HARDWARE.command_latency] * 2,
-            "command_loss": [HARDWARE.command_loss] * 2,
-            "accel_filter": [HARDWARE.accel_filter] * 2}
+# the stand-in's effects, as the ``lagged`` robot (envs/superball/params.py) carries them
+_EFFECTS = {name: [getattr(LAGGED, name)] * 2
+            for name in ("motor_lag", "command_latency", "command_loss", "accel_filter")}
 #: name -> (scenario, fixed parameters)
 VARIANTS: dict[str, tuple[str, dict[str, list[float]]]] = {
     "stand-in": ("hardware", {}),
@@ -56,12 +58,19 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=100.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                        metavar="NAME", help="run only these variants (default: all)")
+    parser.add_argument("--out", type=Path, default=RESULTS / "transfer_ablation.json")
     args = parser.parse_args()
-    spec = next(s for s in discover_specs(args.models) if s.name == args.agent)
+    specs = {s.name: s for s in discover_specs(args.models)}
+    if args.agent not in specs:
+        parser.error(f"--agent {args.agent!r} is not in {args.models}: {sorted(specs)}")
+    spec = specs[args.agent]
     agent = spec.build()
     rows = []
     t0 = time.perf_counter()
-    for name, (scenario, fixed) in VARIANTS.items():
+    for name in args.variants:
+        scenario, fixed = VARIANTS[name]
         kwargs = {"scenario": scenario, **({"domain_randomisation": fixed} if fixed else {})}
         result = evaluate(agent, EvalScenario(name, kwargs), args.trials, args.seconds,
                           args.seed, agent_name=args.agent)
@@ -72,10 +81,10 @@ def main() -> None:
         print(f"{name}: {np.round(result.straight_distances, 2).tolist()}", flush=True)
     doc = {"agent": args.agent, "trials": args.trials, "seconds": args.seconds,
            "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1),
-           "command": "python benchmarks/transfer_ablation.py --agent " + args.agent,
+           "command": "python benchmarks/transfer_ablation.py " + shlex.join(sys.argv[1:]),
            "rows": rows}
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "transfer_ablation.json").write_text(json.dumps(doc, indent=2) + "\n")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=2) + "\n")
     print(f"\n{args.agent}, straight-line distance (m) in {args.seconds:g} s\n")
     print("| variant | trials | mean |\n|---|---|---:|")
     for r in rows:

@@ -1,5 +1,5 @@
 """The SUPERball six-bar tensegrity robot."""
 
-from envs.superball.params import HARDWARE, HEAVY, NORMAL, ROBOTS, SuperBallParams
+from envs.superball.params import HARDWARE, HEAVY, LAGGED, NORMAL, ROBOTS, SuperBallParams
 
-__all__ = ["SuperBallParams", "NORMAL", "HEAVY", "HARDWARE", "ROBOTS"]
+__all__ = ["SuperBallParams", "NORMAL", "HEAVY", "HARDWARE", "LAGGED", "ROBOTS"]

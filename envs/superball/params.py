@@ -162,4 +162,18 @@ HARDWARE = NORMAL.replace(
     accel_filter=0.1,
 )
 
-ROBOTS: dict[str, SuperBallParams] = {"normal": NORMAL, "heavy": HEAVY, "hardware": HARDWARE}
+#: The training robot driven the way the hardware is driven: NTRT's robot with only the
+#: stand-in's effects that a simulator leaves out (its motor lag, command latency, lost
+#: commands and accelerometer filter), none of the hardware's own figures.  It separates
+#: the two halves of the stand-in: the hardware's heavier rods, lower damping and faster
+#: motors make rolling easier for the learned gaits (benchmarks/transfer_ablation.py), so
+#: on the full stand-in they hide what the effects cost.
+LAGGED = NORMAL.replace(
+    motor_lag=HARDWARE.motor_lag,
+    command_latency=HARDWARE.command_latency,
+    command_loss=HARDWARE.command_loss,
+    accel_filter=HARDWARE.accel_filter,
+)
+
+ROBOTS: dict[str, SuperBallParams] = {"normal": NORMAL, "heavy": HEAVY, "hardware": HARDWARE,
+                                      "lagged": LAGGED}

@@ -16,6 +16,8 @@ model, whose 10 % dropout is its model of lost packets.  Its safe-action set is 
 robot's (``safe_set_robot="normal"``): the controller deployed on the hardware knows only
 the model it was designed on, so the stand-in does not build a set of its own (a cold build
 takes minutes), and the projection it applies is the one the training robot gets.
+``lagged`` is the training robot with only the stand-in's effects that a simulator leaves out
+(:data:`~envs.superball.params.LAGGED`), on the same safe set.
 """
 
 from __future__ import annotations
@@ -111,9 +113,11 @@ PRESETS: dict[str, Scenario] = {
     "noise_20": dataclasses.replace(_NORMAL, obs_noise=0.2, obs_dropout=0.2),
 }
 
-#: Test conditions beyond Table I: the hardware stand-in (module doc).
+#: Test conditions beyond Table I: the hardware stand-in, and the training robot with only
+#: the stand-in's lag, latency, lost commands and filter (module doc).
 EXTRA_PRESETS: dict[str, Scenario] = {
     "hardware": dataclasses.replace(_NORMAL, robot="hardware", safe_set_robot="normal"),
+    "lagged": dataclasses.replace(_NORMAL, robot="lagged", safe_set_robot="normal"),
 }
 #: Every preset ``make_scenario`` knows: Table I's rows, then the extra ones.
 ALL_PRESETS: dict[str, Scenario] = {**PRESETS, **EXTRA_PRESETS}

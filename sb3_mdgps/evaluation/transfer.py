@@ -37,15 +37,17 @@ PAPER_REAL_ROBOT = (12.0, 9.0, 8.0)
 #: The paper's protocol: three trials of 100 s.
 TRIALS = 3
 SECONDS = 100.0
-#: The stand-in, then the training robot for comparison.
-DEFAULT_SCENARIOS = ("hardware", "normal")
+#: The stand-in, the training robot with the stand-in's lag, latency, lost commands and
+#: filter alone, and the training robot for comparison.
+DEFAULT_SCENARIOS = ("hardware", "lagged", "normal")
 #: The agent the paper's figures belong to (its limited-observation policy, six faces).
 PAPER_AGENT = "mdgps_limited_6"
 STEM = "transfer"
 
 
 #: How the robots are named in the tables and plots.
-ROBOT_LABELS = {"hardware": "hardware stand-in", "normal": "training robot"}
+ROBOT_LABELS = {"hardware": "hardware stand-in", "lagged": "training robot, lagged",
+                "normal": "training robot"}
 
 
 def _label(scenario: str) -> str:

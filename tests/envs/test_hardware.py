@@ -2,6 +2,7 @@
 preset, the effects a simulator leaves out (lagging motors, late and lost commands, the IMU's
 filter) and domain randomisation, each held to what it is documented to do."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,7 +13,7 @@ from envs.superball.command_link import CommandLink
 from envs.superball.env import CONTROL_DT, SuperBallEnv
 from envs.superball.imu_filter import AccelerometerFilter
 from envs.superball.motor_lag import MotorServo
-from envs.superball.params import HARDWARE, NORMAL, ROBOTS
+from envs.superball.params import HARDWARE, LAGGED, NORMAL, ROBOTS
 from envs.superball.randomisation import DEFAULT_RANGES, DOMAINS, DomainRandomisation
 from envs.superball.scenarios import ALL_PRESETS, PRESETS, Scenario, make_scenario
 from envs.superball.state import MOTOR_POS
@@ -37,6 +38,17 @@ def test_hardware_robot_takes_the_hardwares_own_figures():
     # the training robot has none of the hardware's effects
     assert (NORMAL.motor_lag, NORMAL.command_latency, NORMAL.command_loss,
             NORMAL.accel_filter) == (0.0, 0, 0.0, 0.0)
+
+
+def test_lagged_robot_is_the_training_robot_with_only_the_hardwares_effects():
+    effects = ("motor_lag", "command_latency", "command_loss", "accel_filter")
+    assert ROBOTS["lagged"] is LAGGED
+    for field in dataclasses.fields(NORMAL):
+        want = HARDWARE if field.name in effects else NORMAL
+        assert getattr(LAGGED, field.name) == getattr(want, field.name), field.name
+    s = make_scenario("lagged")
+    assert (s.robot, s.safe_set_robot, s.terrain) == ("lagged", "normal", "flat")
+    assert "lagged" in ALL_PRESETS and "lagged" not in PRESETS
 
 
 def test_hardware_scenario_uses_the_training_robots_safe_set():
@@ -376,9 +388,10 @@ def _episode(env, seed, n=25):
     return out
 
 
-def test_stand_in_episode_is_reproducible_from_its_seed(make_env):
-    env = make_env("limited", "hardware")
-    again = make_env("limited", "hardware")
+@pytest.mark.parametrize("scenario", ["hardware", "lagged"])
+def test_stand_in_episode_is_reproducible_from_its_seed(make_env, scenario):
+    env = make_env("limited", scenario)
+    again = make_env("limited", scenario)
     a, b, c = _episode(env, 21), _episode(again, 21), _episode(env, 22)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)

@@ -18,7 +18,7 @@ def test_transfer_command_writes_the_trial(tmp_path, capsys):
                  "trials.md", "com_paths.png"):
         assert (out / name).is_file(), name
     table = Table.load(out, stem="transfer")
-    assert table.scenarios == ["hardware", "normal"]
+    assert table.scenarios == ["hardware", "lagged", "normal"]
     assert table.agents == ["hand_engineered", "do_nothing"]
     for cell in table.cells.values():
         assert [t.trial for t in cell.trials] == [0, 1]
@@ -33,6 +33,7 @@ def test_transfer_command_writes_the_trial(tmp_path, capsys):
     assert "| paper: limited policy | real SUPERball | 12 | 9 |" in trials
     assert "| hand_engineered | hardware stand-in |" in trials
     assert "| do_nothing | training robot |" in trials
+    assert "| hand_engineered | training robot, lagged |" in trials
 
 
 def test_transfer_command_rejects_unknown_agents(tmp_path):
