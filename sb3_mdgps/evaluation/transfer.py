@@ -6,8 +6,9 @@ with no tuning; in three trials of 100 s it rolled about 12, 9 and 8 m, "measure
 linear distance from the robot's start to final position".  There is no hardware here, so
 the trial runs on the ``hardware`` scenario (:data:`envs.superball.params.HARDWARE`: the
 hardware's own figures, lagging motors, late and lost commands, filtered accelerometers, the
-training robot's safe set), and the same trials on the training robot (``normal``) show what
-the transfer costs.  Each agent gets :data:`TRIALS` trials of :data:`SECONDS` per robot,
+training robot's safe set), and the same trials on the training robot with only those
+effects (``lagged``) and on the training robot itself (``normal``) show what the transfer
+costs, and which half of the stand-in costs it.  Each agent gets :data:`TRIALS` trials of :data:`SECONDS` per robot,
 trial ``i`` from ring face ``i`` (face 0 for a one-face policy) with the seed
 ``trial_seed(seed, i)`` of :mod:`sb3_mdgps.evaluation.harness`.
 
