@@ -8,9 +8,9 @@ the trial runs on the ``hardware`` scenario (:data:`envs.superball.params.HARDWA
 hardware's own figures, lagging motors, late and lost commands, filtered accelerometers, the
 training robot's safe set), and the same trials on the training robot with only those
 effects (``lagged``) and on the training robot itself (``normal``) show what the transfer
-costs, and which half of the stand-in costs it.  Each agent gets :data:`TRIALS` trials of :data:`SECONDS` per robot,
-trial ``i`` from ring face ``i`` (face 0 for a one-face policy) with the seed
-``trial_seed(seed, i)`` of :mod:`sb3_mdgps.evaluation.harness`.
+costs, and which half of the stand-in costs it.  Each agent gets :data:`TRIALS` trials of
+:data:`SECONDS` per robot, trial ``i`` from ring face ``i`` (face 0 for a one-face policy)
+with the seed ``trial_seed(seed, i)`` of :mod:`sb3_mdgps.evaluation.harness`.
 
 Writes into ``--out``: ``transfer.md``/``.csv``/``.json`` (mean per agent and robot; the JSON
 holds every trial and the command), ``transfer_paths.npz`` (the centre-of-mass paths),
