@@ -8,11 +8,15 @@ default:
   n_timesteps: !!float 1e6
 
 # SuperBall-v0: 12 motor targets in [-1, 1], reward = metres rolled per 0.1-s step (about
-# 0.01), 600-step episodes.  Starting point of the continuous-control zoo settings with
-# normalised observations and rewards, the paper's 3 x 64 network for the actor, and a low
-# initial action std (log std -1): with std 1 around 0 the 12 cables mostly cancel out.
-# Untuned: a 32-trial study of rl-zoo's PPO ranges at 60,000 steps a trial found nothing that
-# rolls (best -0.008 m in 60 s; results/optimize/ppo_SuperBall-v0_60k/README.md).
+# 0.01), 600-step episodes.  The continuous-control zoo settings with normalised observations
+# and rewards and the paper's 3 x 64 network, SB3's initial action std of 1 (log std 0) and an
+# entropy bonus of 0.01.  Random actuation rolls SUPERball backwards, and PPO only learns to
+# roll forward if its exploration ever does: with log std -1 and no entropy bonus (this
+# entry before) its stochastic policy never rolled forward once in 292,500 steps (3 seeds)
+# and converged on standing still; with these two it rolls from about 200,000 steps and
+# passes the hand-engineered gait at 432,000 (seed 0; results/training/README.md, "PPO learns
+# to stop rolling backwards").  Untuned otherwise: the 60,000-step study found nothing that
+# rolls (results/optimize/ppo_SuperBall-v0_60k/README.md).
 SuperBall-v0:
   policy: MlpPolicy
   n_timesteps: !!float 1e6
@@ -25,9 +29,9 @@ SuperBall-v0:
   gae_lambda: 0.95
   learning_rate: !!float 3e-4
   clip_range: 0.2
-  ent_coef: 0.0
+  ent_coef: 0.01
   max_grad_norm: 0.5
-  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64, 64], vf=[64, 64, 64]), activation_fn=nn.ReLU)"
+  policy_kwargs: "dict(log_std_init=0.0, net_arch=dict(pi=[64, 64, 64], vf=[64, 64, 64]), activation_fn=nn.ReLU)"
   env_kwargs:
     observation_mode: full
 

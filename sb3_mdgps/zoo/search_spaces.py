@@ -13,8 +13,9 @@ changes:
 
 - the paper's 3 x 64 network (``net_arch: paper``) is one more architecture choice, as the
   zoo_configs use it;
-- PPO draws ``log_std_init`` in [-3, 0] (rl-zoo leaves it at 0; zoo_configs/ppo.yml starts at
-  -1: with a standard deviation of 1 around 0 the 12 cables mostly cancel out), and caps
+- PPO draws ``log_std_init`` in [-3, 0] (rl-zoo leaves it at SB3's 0, as zoo_configs/ppo.yml
+  does: below it, and without an entropy bonus, PPO's exploration never rolled SUPERball
+  forward in 292,500 steps; results/training/README.md), and caps
   ``batch_size`` at the rollout size (``n_steps`` x ``n_envs``);
 - SAC draws ``learning_rate`` in [1e-5, 1e-2] instead of rl-zoo's [1e-5, 1]: the top two
   decades of a log-uniform range would take 40 % of the random start-up trials, at rates
