@@ -23,16 +23,15 @@ from pathlib import Path
 import numpy as np
 
 import envs  # noqa: F401  (registers SuperBall-v0)
-from envs.superball.params import LAGGED, NORMAL
-from sb3_mdgps.evaluation.agents import discover_specs
+from envs.superball.params import HARDWARE_EFFECTS, LAGGED, NORMAL
+from sb3_mdgps.evaluation.agents import specs_by_name
 from sb3_mdgps.evaluation.harness import EvalScenario, evaluate
 
 RESULTS = Path(__file__).parent / "results"
 MODELS = Path(__file__).parents[1] / "results" / "table1_ntrt" / "models"
 
 # the stand-in's effects, as the ``lagged`` robot (envs/superball/params.py) carries them
-_EFFECTS = {name: [getattr(LAGGED, name)] * 2
-            for name in ("motor_lag", "command_latency", "command_loss", "accel_filter")}
+_EFFECTS = {name: [getattr(LAGGED, name)] * 2 for name in HARDWARE_EFFECTS}
 #: name -> (scenario, fixed parameters)
 VARIANTS: dict[str, tuple[str, dict[str, list[float]]]] = {
     "stand-in": ("hardware", {}),
@@ -62,11 +61,10 @@ def main() -> None:
                         metavar="NAME", help="run only these variants (default: all)")
     parser.add_argument("--out", type=Path, default=RESULTS / "transfer_ablation.json")
     args = parser.parse_args()
-    specs = {s.name: s for s in discover_specs(args.models)}
-    if args.agent not in specs:
-        parser.error(f"--agent {args.agent!r} is not in {args.models}: {sorted(specs)}")
-    spec = specs[args.agent]
-    agent = spec.build()
+    try:
+        agent = specs_by_name([args.agent], args.models)[args.agent].build()
+    except ValueError as exc:
+        parser.error(str(exc))
     rows = []
     t0 = time.perf_counter()
     for name in args.variants:

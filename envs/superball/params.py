@@ -119,6 +119,9 @@ class SuperBallParams:
         return dataclasses.replace(self, **changes)
 
 
+#: The fields of what hardware has and a simulator leaves out (all off on NTRT's robots).
+HARDWARE_EFFECTS = ("motor_lag", "command_latency", "command_loss", "accel_filter")
+
 #: The training robot.
 NORMAL = SuperBallParams()
 
@@ -168,12 +171,7 @@ HARDWARE = NORMAL.replace(
 #: the two halves of the stand-in: the hardware's heavier rods, lower damping and faster
 #: motors make rolling easier for the learned gaits (benchmarks/transfer_ablation.py), so
 #: on the full stand-in they hide what the effects cost.
-LAGGED = NORMAL.replace(
-    motor_lag=HARDWARE.motor_lag,
-    command_latency=HARDWARE.command_latency,
-    command_loss=HARDWARE.command_loss,
-    accel_filter=HARDWARE.accel_filter,
-)
+LAGGED = NORMAL.replace(**{name: getattr(HARDWARE, name) for name in HARDWARE_EFFECTS})
 
 ROBOTS: dict[str, SuperBallParams] = {"normal": NORMAL, "heavy": HEAVY, "hardware": HARDWARE,
                                       "lagged": LAGGED}
