@@ -26,7 +26,13 @@ import yaml
 
 from sb3_mdgps.evaluation import evaluate
 from sb3_mdgps.zoo.config import build_config
-from sb3_mdgps.zoo.curves import AlgoSummary, Curve, markdown_curve_table, markdown_table
+from sb3_mdgps.zoo.curves import (
+    AlgoSummary,
+    Curve,
+    curve_up_to,
+    markdown_curve_table,
+    markdown_table,
+)
 from sb3_mdgps.zoo.plots import plot_learning_curves
 from sb3_mdgps.zoo.runs import write_text
 from sb3_mdgps.zoo.train import SUPERBALL_IDS, TrainOptions, eval_scenario, limit_threads, train
@@ -144,9 +150,24 @@ def run_settings(run_dir: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     raise FileNotFoundError(f"{run_dir} holds no args.yml and config.yml (not a run folder?)")
 
 
-def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any]) -> int:
+def _same_as_todays_entry(algo: str, args: Mapping[str, Any], config: Mapping[str, Any],
+                         spec: Mapping[str, Any]) -> bool:
+    """Whether a run's saved config is what the benchmark's config file gives today for its
+    budget (so overrides on its command line that the entry now holds change nothing)."""
+    conf = None if spec.get("conf_dir") is None else str(Path(spec["conf_dir"]) / f"{algo}.yml")
+    try:
+        today = build_config(algo, args["env"], conf, args.get("variant"), None,
+                             args.get("env_kwargs") or {}, int(config["n_timesteps"]))
+    except Exception:  # an entry that no longer builds for this run: not the same
+        return False
+    return yaml.safe_load(yaml.safe_dump(today.raw, sort_keys=True)) == dict(config)
+
+
+def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any],
+                     up_to: int | None = None) -> int:
     """The seed of a run made outside the benchmark, after checking that it ran the
-    benchmark's protocol (env, budget, evaluations, variant, no overrides)."""
+    benchmark's protocol (env, budget, evaluations, variant, no overrides but those that
+    today's entry holds); with ``up_to``, a budget of at least ``up_to`` joins."""
     args, config = run_settings(run_dir)
     wrong = [f"{key}={args.get(key)!r} (benchmark: {spec[field]!r})"
              for key, field in RUN_PROTOCOL.items() if args.get(key) != spec[field]]
@@ -155,10 +176,14 @@ def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any]) -> int:
     if args.get("variant") != spec["variants"].get(algo):
         wrong.append(f"variant={args.get('variant')!r} "
                      f"(benchmark: {spec['variants'].get(algo)!r})")
-    if args.get("hyperparams"):
-        wrong.append(f"hyperparams={args['hyperparams']!r} (benchmark: none)")
-    if int(config.get("n_timesteps", -1)) != spec["budget"]:
+    if args.get("hyperparams") and not _same_as_todays_entry(algo, args, config, spec):
+        wrong.append(f"hyperparams={args['hyperparams']!r} (benchmark: none, or only what "
+                     "today's entry holds)")
+    steps = int(config.get("n_timesteps", -1))
+    if up_to is None and steps != spec["budget"]:
         wrong.append(f"n_timesteps={config.get('n_timesteps')!r} (benchmark: {spec['budget']})")
+    elif up_to is not None and steps < up_to:
+        wrong.append(f"n_timesteps={config.get('n_timesteps')!r} (read up to {up_to})")
     if wrong:
         raise ValueError(f"run {run_dir} did not run the benchmark's protocol: "
                          + "; ".join(wrong))
@@ -168,11 +193,20 @@ def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any]) -> int:
 def merge_benchmarks(
     parts: Sequence[str | Path], out: str | Path,
     runs: Mapping[str, Sequence[str | Path]] | None = None, command: str = "",
+    up_to: int | None = None,
 ) -> dict[str, Any]:
     """One benchmark from parts run apart (one process per core) and from runs made outside
     it (``runs``: algo -> run folders, e.g. a training run of the same protocol), checked to
     share the protocol; summarised into ``out``.  An (algo, seed) met twice is an error
-    naming both places, and nothing is written before every check has passed."""
+    naming both places, and nothing is written before every check has passed.
+
+    ``up_to`` (env steps) lets parts and runs of different budgets join: each is read up to
+    ``up_to`` steps, which is the benchmark's budget, and must have trained at least that
+    far.  Only honest where the longer runs' first ``up_to`` steps are the shorter run they
+    would have been (no schedule over the total budget); the summary names the cut runs."""
+    if up_to is not None and (isinstance(up_to, bool) or not isinstance(up_to, int)
+                              or up_to < 1):
+        raise ValueError(f"up_to must be an integer >= 1 env steps, got {up_to!r}")
     manifests = []
     for part in map(Path, parts):
         if not (part / MANIFEST).is_file():
@@ -192,8 +226,15 @@ def merge_benchmarks(
         seen[(algo, seed)] = where
         seeded.setdefault(algo, []).append((seed, str(run)))
 
+    cut: dict[str, int] = {}
     for part, manifest in manifests:
+        budget = int(manifest["spec"].get("budget", 0))
+        if up_to is not None and budget < up_to:
+            raise ValueError(f"{part} has budget={budget}, less than the {up_to} steps it "
+                             "is to be read up to")
         for name in SHARED_FIELDS:
+            if name == "budget" and up_to is not None:
+                continue
             if manifest["spec"].get(name) != spec.get(name):
                 raise ValueError(f"{part} has {name}={manifest['spec'].get(name)!r}, "
                                  f"{first_part} {spec.get(name)!r}")
@@ -208,10 +249,17 @@ def merge_benchmarks(
         for algo, dirs in manifest["runs"].items():
             for run in dirs:
                 add(algo, run, int(run_settings(run)[0]["seed"]), str(part))
+                if up_to is not None and budget > up_to:
+                    cut[str(run)] = budget
     spec["variants"] = variants
+    if up_to is not None:
+        spec["budget"] = up_to
     for algo, dirs in (runs or {}).items():
         for run in dirs:
-            add(algo, run, _check_run_joins(algo, Path(run), spec), str(run))
+            add(algo, run, _check_run_joins(algo, Path(run), spec, up_to), str(run))
+            steps = int(run_settings(run)[1]["n_timesteps"])
+            if up_to is not None and steps > up_to:
+                cut[str(run)] = steps
     # the first part's algos first, then the others as met; seeds ascending within each algo,
     # whichever part ran them
     spec["algos"] = [a for a in dict.fromkeys([*spec["algos"], *seeded]) if a in seeded]
@@ -226,6 +274,8 @@ def merge_benchmarks(
                   for p, m in manifests],
         "added_runs": {algo: [str(r) for r in dirs] for algo, dirs in (runs or {}).items()},
     }
+    if cut:
+        manifest["cut_runs"] = cut
     write_text(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     return summarize(out)
 
@@ -248,8 +298,14 @@ def summarize(
     seconds = seconds if seconds is not None else float(spec.get("eval_seconds", 60.0))
     if reference is None and manifest.get("reference"):
         reference = float(manifest["reference"]["mean_distance"])
+    cut = manifest.get("cut_runs") or {}
+
+    def curve(run: str | Path) -> Curve:
+        c = Curve.from_run(run, Path(run).name)
+        return curve_up_to(c, int(spec["budget"])) if str(run) in cut else c
+
     summaries = [
-        AlgoSummary(algo, tuple(Curve.from_run(r, Path(r).name) for r in dirs), reference)
+        AlgoSummary(algo, tuple(curve(r) for r in dirs), reference)
         for algo, dirs in runs.items()
         if dirs
     ]
@@ -272,6 +328,9 @@ def summarize(
         for algo, dirs in manifest.get("added_runs", {}).items():
             header.append(f"- {algo}: training runs of the same protocol, "
                           + ", ".join(f"`{d}`" for d in dirs))
+        if cut:
+            header.append(f"- read up to the budget of {spec.get('budget'):,} env steps: "
+                          + ", ".join(f"`{run}` ({steps:,} steps)" for run, steps in cut.items()))
         header += ["", "Train times are wall-clock seconds without the evaluations; they follow "
                    "the machine's load, so compare them within one benchmark only.", ""]
     elif manifest.get("command"):

@@ -83,6 +83,10 @@ def _add_optimize(p: argparse.ArgumentParser) -> None:
                    "running, on every worker and machine)")
     g.add_argument("--search-space", default=None,
                    help="search space (sb3_mdgps/zoo/search_spaces.py; default: the algo's)")
+    g.add_argument("--fail-stale-trials", action="store_true",
+                   help="first mark failed every trial the storage still lists as running, "
+                   "on any machine (only once every worker of the study has stopped: a "
+                   "journal file moved to another machine, say)")
 
 
 def _add_threads(p: argparse.ArgumentParser, default: str) -> None:
@@ -137,6 +141,9 @@ def _benchmark_parser(sub: argparse._SubParsersAction) -> None:
                    "process per core) into --out")
     p.add_argument("--add-runs", nargs="+", default=None, metavar="ALGO:RUN_DIR",
                    help="with --merge: training runs of the same protocol to count as seeds")
+    p.add_argument("--up-to", type=int, default=None, metavar="STEPS",
+                   help="with --merge: read every part and run up to STEPS env steps (the "
+                   "merged budget), so runs trained longer join; without it budgets must match")
 
 
 def _plot_parser(sub: argparse._SubParsersAction) -> None:
@@ -218,6 +225,7 @@ def _optimize(args: argparse.Namespace) -> int:
         sampler=args.sampler, pruner=args.pruner, n_startup_trials=args.n_startup_trials,
         n_evaluations=args.n_evaluations, storage=args.storage, study_name=args.study_name,
         max_total_trials=args.max_total_trials, search_space=args.search_space,
+        fail_stale_trials=args.fail_stale_trials,
     ))
     return report.exit_code
 
@@ -284,12 +292,13 @@ def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
     from sb3_mdgps.zoo.benchmark import BenchmarkSpec, merge_benchmarks, run_benchmark
 
     command = "python -m sb3_mdgps.zoo " + shlex.join(argv)
-    if args.add_runs and not args.merge:
-        raise ConfigError("--add-runs needs --merge (the benchmark folders it joins)")
+    if (args.add_runs or args.up_to is not None) and not args.merge:
+        raise ConfigError("--add-runs and --up-to need --merge (the benchmark folders it joins)")
     if args.merge:
         try:
             merge_benchmarks(args.merge, args.out,
-                             _runs_by_name(args.add_runs or [], "--add-runs"), command)
+                             _runs_by_name(args.add_runs or [], "--add-runs"), command,
+                             up_to=args.up_to)
         except ValueError as exc:  # parts that do not fit together: a usage error
             raise ConfigError(str(exc)) from exc
         print((Path(args.out) / "summary.md").read_text())

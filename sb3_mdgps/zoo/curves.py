@@ -57,6 +57,16 @@ class Curve:
         )
 
 
+def curve_up_to(curve: Curve, steps: int) -> Curve:
+    """The evaluations of ``curve`` at no more than ``steps`` env steps: a longer run read as
+    the run of that budget it began as (the same run wherever nothing in the algorithm
+    depends on the total budget, such as a constant learning rate)."""
+    keep = curve.timesteps <= steps
+    if not keep.any():
+        raise ValueError(f"curve {curve.label!r} has no evaluation at or before {steps} steps")
+    return Curve(curve.label, curve.timesteps[keep], curve.walltime[keep], curve.distances[keep])
+
+
 def steps_to_reach(curve: Curve, threshold: float) -> int | None:
     """Env steps of the first evaluation whose mean distance is >= ``threshold`` (None if
     no evaluation gets there)."""

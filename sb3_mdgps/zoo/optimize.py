@@ -106,6 +106,7 @@ class StudyOptions:
     study_name: str | None = None
     max_total_trials: int | None = None
     search_space: str | None = None
+    fail_stale_trials: bool = False
 
     def check(self) -> None:
         for name, low in (("n_trials", 1), ("n_jobs", 1), ("n_startup_trials", 0),
@@ -335,22 +336,31 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def fail_abandoned_trials(study: optuna.Study) -> list[int]:
+def fail_abandoned_trials(study: optuna.Study, every_running: bool = False) -> list[int]:
     """Mark failed the running trials whose worker process on this machine has ended (a
     study killed mid-trial), so that they stop counting towards ``--max-total-trials``;
-    returns their numbers.  (Trials of other machines: RDB storages' heartbeats do that.)"""
+    returns their numbers.  (Trials of other machines: RDB storages' heartbeats do that.)
+
+    ``every_running`` (``--fail-stale-trials``) fails every trial still marked running, on
+    any machine: for a study whose workers have all stopped, such as a journal file carried
+    to another machine, whose trials have no heartbeat."""
     host, failed = socket.gethostname(), []
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         worker = trial.user_attrs.get("worker") or {}
         pid = worker.get("pid")
-        if worker.get("host") != host or not isinstance(pid, int) or pid == os.getpid():
+        if every_running:
+            why = (f"still running on {worker.get('host', '?')} (pid {pid}) when "
+                   "--fail-stale-trials marked it failed")
+        elif worker.get("host") != host or not isinstance(pid, int) or pid == os.getpid():
             continue
-        if not _pid_alive(pid):
-            storage = study._storage  # Optuna has no public call to fail another's trial
-            storage.set_trial_user_attr(trial._trial_id, "error",
-                                        f"its worker (pid {pid}) ended during the trial")
-            storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)
-            failed.append(trial.number)
+        elif not _pid_alive(pid):
+            why = f"its worker (pid {pid}) ended during the trial"
+        else:
+            continue
+        storage = study._storage  # Optuna has no public call to fail another's trial
+        storage.set_trial_user_attr(trial._trial_id, "error", why)
+        storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)
+        failed.append(trial.number)
     return failed
 
 
@@ -502,9 +512,11 @@ def run_study(options: StudyOptions) -> StudyReport:
     with limit_threads(t.threads):
         check_eval_env(eval_scenario(t.env, t.eval_scenario), agent_env_kwargs(plan.config))
     study = load_study(plan)
-    abandoned = fail_abandoned_trials(study)
+    abandoned = fail_abandoned_trials(study, options.fail_stale_trials)
     if abandoned:
-        print(f"marked failed the trials {abandoned}, whose processes ended during them")
+        why = ("still marked running (--fail-stale-trials)" if options.fail_stale_trials
+               else "whose processes ended during them")
+        print(f"marked failed the trials {abandoned}, {why}")
     plan.folder.mkdir(parents=True, exist_ok=True)
     if t.verbose:
         print(f"study {plan.study_name} on {shown(plan.storage)}: {len(study.trials)} trials "

@@ -230,5 +230,40 @@ def test_merge_refuses_a_seed_twice_and_a_run_of_another_protocol(tmp_path, conf
                  f"ppo:{other.root}", "--out", str(out)]) == 2
     assert "eval_trials=2 (benchmark: 1)" in capsys.readouterr().err
     assert main(["benchmark", "--add-runs", f"ppo:{other.root}", "--out", str(out)]) == 2
-    assert "--add-runs needs --merge" in capsys.readouterr().err
+    assert "--add-runs and --up-to need --merge" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_merge_up_to_reads_longer_runs_as_the_budget_they_began_as(tmp_path, conf_dir, capsys):
+    def spec(algos, budget):
+        return BenchmarkSpec(algos=algos, budget=budget, seeds=(0,), eval_freq=8, eval_trials=1,
+                             eval_seconds=0.3, conf_dir=str(conf_dir))
+
+    run_benchmark(spec(("sac",), 16), tmp_path / "short")
+    run_benchmark(spec(("ppo",), 32), tmp_path / "long")
+    out = tmp_path / "merged"
+    merge = ["benchmark", "--merge", str(tmp_path / "short"), str(tmp_path / "long"),
+             "--out", str(out)]
+    assert main(merge) == 2  # budgets differ
+    assert "has budget=32" in capsys.readouterr().err
+    assert main([*merge, "--up-to", "24"]) == 2  # the SAC part did not train that far
+    assert "budget=16, less than the 24 steps" in capsys.readouterr().err
+    assert not out.exists()
+    # a run given an override that the entry already holds joins; one that changes it not
+    same = spec(("ppo",), 32).options("ppo", 1, tmp_path / "same")
+    same.hyperparams = {"n_epochs": 1}
+    other = spec(("ppo",), 32).options("ppo", 2, tmp_path / "other")
+    other.hyperparams = {"n_epochs": 2}
+    same_run, other_run = train(same), train(other)
+    assert main([*merge, "--up-to", "16", "--add-runs", f"ppo:{other_run.root}"]) == 2
+    assert "hyperparams={'n_epochs': 2}" in capsys.readouterr().err
+    assert main([*merge, "--up-to", "16", "--add-runs", f"ppo:{same_run.root}"]) == 0
+    manifest = json.loads((out / "benchmark.json").read_text())
+    assert manifest["spec"]["budget"] == 16
+    assert sorted(manifest["cut_runs"].values()) == [32, 32]
+    by_algo = {a["algo"]: a for a in json.loads((out / "summary.json").read_text())["algos"]}
+    assert by_algo["ppo"]["env_steps"] == [16, 16] and by_algo["sac"]["env_steps"] == [16]
+    full = load_evaluations(same_run.root / "evaluations.npz")
+    np.testing.assert_array_equal(full["timesteps"], [0, 8, 16, 24, 32])
+    assert by_algo["ppo"]["final_distance"][1] == pytest.approx(float(np.mean(full["results"][2])))
+    assert "read up to the budget of 16 env steps" in (out / "summary.md").read_text()

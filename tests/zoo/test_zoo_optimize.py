@@ -136,6 +136,27 @@ def test_rerun_continues_the_study_up_to_max_total_trials(tmp_path, conf_dir):
         "trial_0", "trial_1", "trial_3", "trial_4"]
 
 
+def test_fail_stale_trials_frees_the_trials_of_a_machine_that_is_gone(tmp_path, conf_dir):
+    """A journal study moved to another machine: its running trial (a worker on a host that
+    is not this one, so no pid to check) counts until --fail-stale-trials fails it."""
+    journal = str(tmp_path / "study.log")
+    run_study(_options(tmp_path, conf_dir, n_trials=1, storage=journal, study_name="moved"))
+    study = optuna.load_study(study_name="moved", storage=open_storage(journal))
+    gone = study.ask()
+    gone.set_user_attr("worker", {"host": "a-machine-that-is-gone", "pid": 1})
+    run_study(_options(tmp_path, conf_dir, n_trials=5, storage=journal, study_name="moved",
+                       max_total_trials=2))
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE, TrialState.RUNNING]
+    report = run_study(_options(tmp_path, conf_dir, n_trials=5, storage=journal,
+                                study_name="moved", max_total_trials=2,
+                                fail_stale_trials=True))
+    trials = study.trials
+    assert [t.state for t in trials] == [TrialState.COMPLETE, TrialState.FAIL,
+                                         TrialState.COMPLETE]
+    assert "a-machine-that-is-gone (pid 1)" in trials[1].user_attrs["error"]
+    assert report.counts["COMPLETE"] == 2
+
+
 class PruneTrialOne(optuna.pruners.BasePruner):
     def prune(self, study, trial) -> bool:
         return trial.number == 1
