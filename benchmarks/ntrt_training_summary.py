@@ -8,9 +8,10 @@ its ``_seed_N``) this prints and writes, over its seeds: the best training evalu
 where it came, the median change between consecutive training evaluations, and each Table I
 scenario's mean distance (per seed, and mean +- std over seeds).
 
-The PPO and SAC full-observation runs are the equal-budget benchmark's
-(results/benchmark/runs/<algo>_seed_N, the same files); they are listed as
-``ntrt_<algo>_full``.
+The SAC full-observation runs are the equal-budget benchmark's
+(results/benchmark/runs/sac_seed_N, the same files); they are listed as ``ntrt_sac_full``.
+PPO's are training runs here (``ntrt_ppo_full_seed_N``, read up to the benchmark's budget by
+the benchmark itself).
 
     python benchmarks/ntrt_training_summary.py  # writes results/training/ntrt_summary.{md,json}
 """
@@ -56,7 +57,7 @@ def main() -> None:
         agents[agent].append(run_summary(folder))
     for folder in sorted(BENCHMARK_RUNS.glob("*_seed_*")):
         algo = re.sub(r"_seed_\d+$", "", folder.name)
-        if algo != "mdgps":  # MDGPS's benchmark runs are the training runs above
+        if algo != "mdgps":  # MDGPS's (and PPO's) benchmark runs are training runs above
             agents[f"ntrt_{algo}_full"].append(run_summary(folder))
     lines = ["| agent | seeds | best training eval (m, per seed) | median change between "
              "evaluations (m) | " + " | ".join(SCENARIOS) + " |",

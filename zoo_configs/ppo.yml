@@ -13,9 +13,10 @@ default:
 # entropy bonus of 0.01.  Random actuation rolls SUPERball backwards, and PPO only learns to
 # roll forward if its exploration ever does: with log std -1 and no entropy bonus (this
 # entry before) its stochastic policy never rolled forward once in 292,500 steps (3 seeds)
-# and converged on standing still; with these two it rolls from about 200,000 steps and
-# passes the hand-engineered gait at 432,000 (seed 0; results/training/README.md, "PPO learns
-# to stop rolling backwards").  Untuned otherwise: the 60,000-step study found nothing that
+# and converged on standing still; with these two its training episodes roll from about
+# 160,000-240,000 steps, it passes the hand-engineered gait at 397,000-522,000 and ends at
+# 26.6-28.0 m after 1,000,000 (seeds 0-2; results/training/README.md, "PPO learns to stop
+# rolling backwards").  Untuned otherwise: the 60,000-step study found nothing that
 # rolls (results/optimize/ppo_SuperBall-v0_60k/README.md).
 SuperBall-v0:
   policy: MlpPolicy
