@@ -285,8 +285,14 @@ def summarize(
     runs: Mapping[str, Sequence[str | Path]] | None = None,
     reference: float | None = None,
     seconds: float | None = None,
+    grid_step: int | None = None,
 ) -> dict[str, Any]:
-    """Tables, plot and ``summary.json`` from the manifest in ``out`` (or from ``runs``)."""
+    """Tables, plot and ``summary.json`` from the manifest in ``out`` (or from ``runs``);
+    the learning-curve table has a row every ``grid_step`` env steps (default: the
+    benchmark's evaluation frequency, else a tenth of the longest run)."""
+    if grid_step is not None and (isinstance(grid_step, bool) or not isinstance(grid_step, int)
+                                  or grid_step < 1):
+        raise ValueError(f"grid_step must be an integer >= 1 env steps, got {grid_step!r}")
     out = Path(out)
     manifest: dict[str, Any] = {}
     if (out / MANIFEST).is_file():
@@ -311,7 +317,8 @@ def summarize(
     ]
     if not summaries:
         raise ValueError(f"the runs listed for {out} are empty")
-    step = int(spec.get("eval_freq") or max(1, int(max(s.steps.max() for s in summaries)) // 10))
+    step = int(grid_step or spec.get("eval_freq")
+               or max(1, int(max(s.steps.max() for s in summaries)) // 10))
     top = int(max(s.steps.max() for s in summaries))
     grid = np.arange(0, top + 1, step, dtype=np.float64)
     env = spec.get("env", "")

@@ -155,6 +155,9 @@ def _plot_parser(sub: argparse._SubParsersAction) -> None:
                    "more than once pools its runs as seeds (mean +- std)")
     p.add_argument("--reference", type=float, default=None, help="reference distance (m)")
     p.add_argument("--seconds", type=float, default=None, help="seconds per evaluation trial")
+    p.add_argument("--grid-step", type=int, default=None, metavar="STEPS",
+                   help="a row of the learning-curve table every STEPS env steps (default: the "
+                   "benchmark's --eval-freq, else a tenth of the longest run)")
 
 
 def _export_parser(sub: argparse._SubParsersAction) -> None:
@@ -320,7 +323,10 @@ def _plot(args: argparse.Namespace) -> int:
     from sb3_mdgps.zoo.benchmark import summarize
 
     runs = _runs_by_name(args.runs, "--runs") if args.runs else None
-    summarize(args.out, runs, args.reference, args.seconds)
+    try:
+        summarize(args.out, runs, args.reference, args.seconds, args.grid_step)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
     print(f"wrote {args.out / 'learning_curves.png'}, summary.md, summary.json")
     return 0
 

@@ -153,6 +153,15 @@ def test_plot_pools_runs_given_under_one_name_as_seeds(tmp_path, capsys):
     by_algo = {a["algo"]: a for a in json.loads((out / "summary.json").read_text())["algos"]}
     assert len(by_algo["a"]["env_steps"]) == 2 and len(by_algo["b"]["env_steps"]) == 1
     assert "| a | 2 |" in (out / "summary.md").read_text()
+    # a row every 5 steps: 0, 5 (halfway: the mean of the two seeds' 0.5 and 1.5 m) and 10
+    assert main(["plot", "--out", str(out), "--grid-step", "5", "--runs",
+                 f"a:{tmp_path / 'a0'}", f"a:{tmp_path / 'a1'}"]) == 0
+    rows = [line for line in (out / "summary.md").read_text().splitlines()
+            if line.startswith("| 5 |")]
+    assert rows == ["| 5 | 1.00 ± 0.50 |"]
+    assert main(["plot", "--out", str(out), "--grid-step", "0", "--runs",
+                 f"a:{tmp_path / 'a0'}"]) == 2
+    assert "grid_step must be an integer >= 1" in capsys.readouterr().err
 
 
 def test_bad_benchmark_settings_fail_before_training(tmp_path, conf_dir):
