@@ -39,6 +39,7 @@ import math
 import multiprocessing
 import os
 import re
+import shlex
 import socket
 import sys
 import traceback
@@ -314,7 +315,7 @@ def load_study(plan: StudyPlan) -> optuna.Study:
         for key, value in wanted.items():
             study.set_user_attr(key, value)
         study.set_user_attr("fixed_hyperparams", plan.options.train.hyperparams)
-        study.set_user_attr("command", " ".join(sys.argv))
+        study.set_user_attr("command", command_line(sys.argv))
     elif have != {k: wanted[k] for k in have}:
         diff = {k: (have[k], wanted[k]) for k in have if have[k] != wanted[k]}
         raise ConfigError(
@@ -324,6 +325,15 @@ def load_study(plan: StudyPlan) -> optuna.Study:
             + " (use another --study-name)"
         )
     return study
+
+
+def command_line(argv: list[str]) -> str:
+    """The command that ran this process, as a user would type it again: ``python -m
+    sb3_mdgps.zoo ...`` for the runner (whose ``argv[0]`` is its ``__main__.py``'s path on
+    this machine), else ``argv`` as it is."""
+    if argv and Path(argv[0]).parts[-3:] == ("sb3_mdgps", "zoo", "__main__.py"):
+        return "python -m sb3_mdgps.zoo " + shlex.join(argv[1:])
+    return shlex.join(argv)
 
 
 def _pid_alive(pid: int) -> bool:

@@ -157,6 +157,13 @@ def test_fail_stale_trials_frees_the_trials_of_a_machine_that_is_gone(tmp_path, 
     assert report.counts["COMPLETE"] == 2
 
 
+def test_the_study_records_its_command_as_typed_not_as_this_machines_path():
+    runner = str(ROOT / "sb3_mdgps" / "zoo" / "__main__.py")
+    assert optimize.command_line([runner, "train", "--algo", "sac", "-params", "gamma:0.9 x"]) == (
+        "python -m sb3_mdgps.zoo train --algo sac -params 'gamma:0.9 x'")
+    assert optimize.command_line(["my_script.py", "--n"]) == "my_script.py --n"
+
+
 class PruneTrialOne(optuna.pruners.BasePruner):
     def prune(self, study, trial) -> bool:
         return trial.number == 1
