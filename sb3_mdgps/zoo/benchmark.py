@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from sb3_mdgps.evaluation import evaluate
-from sb3_mdgps.zoo.config import build_config
+from sb3_mdgps.zoo.config import ConfigError, build_config
 from sb3_mdgps.zoo.curves import (
     AlgoSummary,
     Curve,
@@ -49,6 +49,11 @@ SHARED_FIELDS = ("env", "budget", "eval_freq", "eval_trials", "eval_seconds", "e
 RUN_PROTOCOL = {"env": "env", "eval_freq": "eval_freq", "eval_trials": "eval_trials",
                 "eval_seconds": "eval_seconds", "eval_seed": "eval_seed",
                 "eval_scenario": "scenario", "env_kwargs": "env_kwargs"}
+
+
+def _check_positive_int(name: str, value: Any, unit: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1{unit}, got {value!r}")
 
 
 @dataclass
@@ -76,9 +81,7 @@ class BenchmarkSpec:
         if unknown:
             raise ValueError(f"variants given for algos not benchmarked: {unknown}")
         for name in ("budget", "eval_freq", "eval_trials", "threads"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+            _check_positive_int(name, getattr(self, name))
 
     def options(self, algo: str, seed: int, log_folder: str | Path) -> TrainOptions:
         conf = None if self.conf_dir is None else str(Path(self.conf_dir) / f"{algo}.yml")
@@ -158,15 +161,15 @@ def _same_as_todays_entry(algo: str, args: Mapping[str, Any], config: Mapping[st
     try:
         today = build_config(algo, args["env"], conf, args.get("variant"), None,
                              args.get("env_kwargs") or {}, int(config["n_timesteps"]))
-    except Exception:  # an entry that no longer builds for this run: not the same
+    except ConfigError:  # an entry that no longer builds for this run: not the same
         return False
     return yaml.safe_load(yaml.safe_dump(today.raw, sort_keys=True)) == dict(config)
 
 
 def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any],
-                     up_to: int | None = None) -> int:
-    """The seed of a run made outside the benchmark, after checking that it ran the
-    benchmark's protocol (env, budget, evaluations, variant, no overrides but those that
+                     up_to: int | None = None) -> tuple[int, int]:
+    """The seed and budget of a run made outside the benchmark, after checking that it ran
+    the benchmark's protocol (env, budget, evaluations, variant, no overrides but those that
     today's entry holds); with ``up_to``, a budget of at least ``up_to`` joins."""
     args, config = run_settings(run_dir)
     wrong = [f"{key}={args.get(key)!r} (benchmark: {spec[field]!r})"
@@ -187,7 +190,7 @@ def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any],
     if wrong:
         raise ValueError(f"run {run_dir} did not run the benchmark's protocol: "
                          + "; ".join(wrong))
-    return int(args["seed"])
+    return int(args["seed"]), steps
 
 
 def merge_benchmarks(
@@ -204,9 +207,8 @@ def merge_benchmarks(
     ``up_to`` steps, which is the benchmark's budget, and must have trained at least that
     far.  Only honest where the longer runs' first ``up_to`` steps are the shorter run they
     would have been (no schedule over the total budget); the summary names the cut runs."""
-    if up_to is not None and (isinstance(up_to, bool) or not isinstance(up_to, int)
-                              or up_to < 1):
-        raise ValueError(f"up_to must be an integer >= 1 env steps, got {up_to!r}")
+    if up_to is not None:
+        _check_positive_int("up_to", up_to, " env steps")
     manifests = []
     for part in map(Path, parts):
         if not (part / MANIFEST).is_file():
@@ -256,8 +258,8 @@ def merge_benchmarks(
         spec["budget"] = up_to
     for algo, dirs in (runs or {}).items():
         for run in dirs:
-            add(algo, run, _check_run_joins(algo, Path(run), spec, up_to), str(run))
-            steps = int(run_settings(run)[1]["n_timesteps"])
+            seed, steps = _check_run_joins(algo, Path(run), spec, up_to)
+            add(algo, run, seed, str(run))
             if up_to is not None and steps > up_to:
                 cut[str(run)] = steps
     # the first part's algos first, then the others as met; seeds ascending within each algo,
@@ -290,9 +292,8 @@ def summarize(
     """Tables, plot and ``summary.json`` from the manifest in ``out`` (or from ``runs``);
     the learning-curve table has a row every ``grid_step`` env steps (default: the
     benchmark's evaluation frequency, else a tenth of the longest run)."""
-    if grid_step is not None and (isinstance(grid_step, bool) or not isinstance(grid_step, int)
-                                  or grid_step < 1):
-        raise ValueError(f"grid_step must be an integer >= 1 env steps, got {grid_step!r}")
+    if grid_step is not None:
+        _check_positive_int("grid_step", grid_step, " env steps")
     out = Path(out)
     manifest: dict[str, Any] = {}
     if (out / MANIFEST).is_file():
