@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from sb3_mdgps.evaluation import evaluate
-from sb3_mdgps.zoo.config import ConfigError, build_config
+from sb3_mdgps.zoo.config import ConfigError, build_config, check_integer
 from sb3_mdgps.zoo.curves import (
     AlgoSummary,
     Curve,
@@ -49,11 +49,6 @@ SHARED_FIELDS = ("env", "budget", "eval_freq", "eval_trials", "eval_seconds", "e
 RUN_PROTOCOL = {"env": "env", "eval_freq": "eval_freq", "eval_trials": "eval_trials",
                 "eval_seconds": "eval_seconds", "eval_seed": "eval_seed",
                 "eval_scenario": "scenario", "env_kwargs": "env_kwargs"}
-
-
-def _check_positive_int(name: str, value: Any, unit: str = "") -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1{unit}, got {value!r}")
 
 
 @dataclass
@@ -81,7 +76,7 @@ class BenchmarkSpec:
         if unknown:
             raise ValueError(f"variants given for algos not benchmarked: {unknown}")
         for name in ("budget", "eval_freq", "eval_trials", "threads"):
-            _check_positive_int(name, getattr(self, name))
+            check_integer(name, getattr(self, name), error=ValueError)
 
     def options(self, algo: str, seed: int, log_folder: str | Path) -> TrainOptions:
         conf = None if self.conf_dir is None else str(Path(self.conf_dir) / f"{algo}.yml")
@@ -208,7 +203,7 @@ def merge_benchmarks(
     far.  Only honest where the longer runs' first ``up_to`` steps are the shorter run they
     would have been (no schedule over the total budget); the summary names the cut runs."""
     if up_to is not None:
-        _check_positive_int("up_to", up_to, " env steps")
+        check_integer("up_to", up_to, unit=" env steps", error=ValueError)
     manifests = []
     for part in map(Path, parts):
         if not (part / MANIFEST).is_file():
@@ -293,7 +288,7 @@ def summarize(
     the learning-curve table has a row every ``grid_step`` env steps (default: the
     benchmark's evaluation frequency, else a tenth of the longest run)."""
     if grid_step is not None:
-        _check_positive_int("grid_step", grid_step, " env steps")
+        check_integer("grid_step", grid_step, unit=" env steps", error=ValueError)
     out = Path(out)
     manifest: dict[str, Any] = {}
     if (out / MANIFEST).is_file():

@@ -65,6 +65,13 @@ class ConfigError(ValueError):
     """A hyperparameter file, entry or command-line option is invalid."""
 
 
+def check_integer(name: str, value: Any, low: int = 1, *, unit: str = "",
+                  error: type[ValueError] = ConfigError) -> None:
+    """Raise ``error`` naming ``name`` unless ``value`` is an int (not a bool) >= ``low``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise error(f"{name} must be an integer >= {low}{unit}, got {value!r}")
+
+
 def default_config_dir() -> Path:
     """``./zoo_configs`` if it exists, else the ``zoo_configs`` of the source checkout."""
     here = Path.cwd() / "zoo_configs"

@@ -55,7 +55,7 @@ import yaml
 from optuna.storages import BaseStorage
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_mdgps.zoo.config import ConfigError, RunConfig, build_config
+from sb3_mdgps.zoo.config import ConfigError, RunConfig, build_config, check_integer
 from sb3_mdgps.zoo.environment import agent_env_kwargs
 from sb3_mdgps.zoo.runs import env_folder_name, run_ids, run_paths, write_text
 from sb3_mdgps.zoo.search_spaces import SearchSpace, get_search_space
@@ -115,8 +115,7 @@ class StudyOptions:
             value = getattr(self, name)
             if value is None and name in ("n_evaluations", "max_total_trials"):
                 continue
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+            check_integer(name, value, low)
         if self.sampler not in SAMPLERS:
             raise ConfigError(f"unknown sampler {self.sampler!r}; valid: {', '.join(SAMPLERS)}")
         if self.pruner not in PRUNERS:

@@ -40,7 +40,13 @@ from sb3_mdgps.zoo.callbacks import (
     load_evaluations,
     truncate_evaluations,
 )
-from sb3_mdgps.zoo.config import ConfigError, RunConfig, build_config, parse_config
+from sb3_mdgps.zoo.config import (
+    ConfigError,
+    RunConfig,
+    build_config,
+    check_integer,
+    parse_config,
+)
 from sb3_mdgps.zoo.environment import (
     VEC_ENVS,
     agent_env_kwargs,
@@ -165,8 +171,7 @@ class TrainOptions:
             value = getattr(self, name)
             if value is None and name in ("save_freq", "n_timesteps"):
                 continue
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+            check_integer(name, value, low)
         try:
             check_budget(self.eval_trials, self.eval_seconds, ("eval_trials", "eval_seconds"))
         except ValueError as exc:
