@@ -138,6 +138,17 @@ class AlgoInfo:
         params = inspect.signature(self.cls.__init__).parameters
         return frozenset(params) - RUNNER_ARGS - {"self"}
 
+    def first_update(self, algo_kwargs: Mapping[str, Any], n_envs: int = 1) -> int:
+        """Env steps collected before the first gradient step: an off-policy algorithm's
+        ``learning_starts``, an on-policy one's first rollout (``n_steps * n_envs``), 0 for
+        any other (MDGPS updates at the end of each iteration it evaluates after)."""
+        params = inspect.signature(self.cls.__init__).parameters
+        for key, scale in (("learning_starts", 1), ("n_steps", n_envs)):
+            if key in params:
+                value = algo_kwargs.get(key, params[key].default)
+                return int(value) * scale if isinstance(value, numbers.Real) else 0
+        return 0
+
 
 @lru_cache(maxsize=1)
 def algorithms() -> dict[str, AlgoInfo]:

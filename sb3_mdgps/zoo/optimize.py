@@ -55,6 +55,7 @@ import yaml
 from optuna.storages import BaseStorage
 from optuna.trial import FrozenTrial, TrialState
 
+from sb3_mdgps.zoo.algos import get_algo
 from sb3_mdgps.zoo.config import ConfigError, RunConfig, build_config, check_integer
 from sb3_mdgps.zoo.environment import agent_env_kwargs
 from sb3_mdgps.zoo.runs import env_folder_name, run_ids, run_paths, write_text
@@ -377,11 +378,17 @@ def fail_abandoned_trials(study: optuna.Study, every_running: bool = False) -> l
 class _Reporter:
     """Each harness evaluation of a trial, reported to its pruner (the step is the number of
     evaluation periods done, so trials compare at equal training; the initial policy's
-    evaluation is not reported); False stops the trial's training."""
+    evaluation is not reported); False stops the trial's training.
+
+    No pruning decision is made at an evaluation at or before ``first_update`` (the env steps
+    before the algorithm's first gradient step): such a value measures the initial policy,
+    not the hyperparameters, and rl-zoo's median rule pruned SAC trials there (docs/runner.md).
+    """
 
     trial: optuna.Trial
     eval_freq: int
     verbose: int = 0
+    first_update: int = 0
     evaluations: list[tuple[int, float]] = field(default_factory=list)
     reported: set[int] = field(default_factory=set)
     pruned: bool = False
@@ -401,7 +408,7 @@ class _Reporter:
             return True
         self.reported.add(step)
         self.trial.report(float(mean), step)
-        if self.trial.should_prune():
+        if steps > self.first_update and self.trial.should_prune():
             self.pruned = True
             return False
         return True
@@ -438,6 +445,8 @@ class Objective:
             config = build_config(t.algo, t.env, t.conf, t.variant, hyperparams, t.env_kwargs,
                                   t.n_timesteps)
             trial.set_user_attr("config", config.raw)
+            reporter.first_update = get_algo(t.algo).first_update(config.algo_kwargs,
+                                                                  config.n_envs)
             train(options, on_evaluation=reporter)
         except (TrainingInterrupted, KeyboardInterrupt) as exc:
             self._record_run(trial, reporter)

@@ -20,6 +20,7 @@ from zoo_envs import COM_POINT_MASS
 
 from sb3_mdgps.zoo import optimize
 from sb3_mdgps.zoo.agent import load_run_agent
+from sb3_mdgps.zoo.algos import get_algo
 from sb3_mdgps.zoo.callbacks import load_evaluations
 from sb3_mdgps.zoo.cli import main
 from sb3_mdgps.zoo.config import ConfigError, build_config, default_config_dir
@@ -167,6 +168,32 @@ def test_the_study_records_its_command_as_typed_not_as_this_machines_path():
 class PruneTrialOne(optuna.pruners.BasePruner):
     def prune(self, study, trial) -> bool:
         return trial.number == 1
+
+
+class PruneAlways(optuna.pruners.BasePruner):
+    def prune(self, study, trial) -> bool:
+        return True
+
+
+@pytest.mark.parametrize(("n_steps", "judged_at"), [(64, [1]), (128, [1, 2])])
+def test_no_trial_is_pruned_before_its_first_gradient_step(tmp_path, conf_dir, monkeypatch,
+                                                          n_steps, judged_at):
+    # evaluations every 128 steps: a first rollout of 128 steps has not updated PPO at the
+    # first one, so a pruner that prunes everything may stop the trial only at the second
+    monkeypatch.setattr(optimize, "make_pruner", lambda *args: PruneAlways())
+    hyperparams = {**TINY_PPO, "n_steps": n_steps}
+    run_study(_options(tmp_path, conf_dir, n_trials=1, hyperparams=hyperparams))
+    (trial,) = _study(tmp_path / "logs").trials
+    assert trial.state == TrialState.PRUNED
+    assert list(trial.intermediate_values) == judged_at
+
+
+def test_first_update_is_learning_starts_or_the_first_rollout():
+    sac, ppo, mdgps = (get_algo(name) for name in ("sac", "ppo", "mdgps"))
+    assert sac.first_update({"learning_starts": 20000}) == 20000
+    assert sac.first_update({}) == 100  # SB3's default
+    assert ppo.first_update({"n_steps": 64}, n_envs=4) == 256
+    assert mdgps.first_update({"n_samples": 5}) == 0
 
 
 def _crash_on_trial_two(trial, base):
