@@ -17,6 +17,7 @@ from sb3_mdgps.zoo.config import (
     parse_config,
 )
 
+ROOT = Path(__file__).resolve().parents[2]
 ALGOS = ("mdgps", "ppo", "sac")
 
 
@@ -53,6 +54,19 @@ def test_superball_mdgps_entry_is_the_papers_schedule():
     # 5 one-segment iterations then 30 two-segment ones over 6 faces (see the file)
     per_iter = [6 * 15 * 50 * (1 if k < 5 else 2) for k in range(35)]
     assert config.n_timesteps == sum(per_iter)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_untuned_sac_variant_builds_the_committed_benchmark_runs(seed):
+    # the benchmark's and Table I's SAC runs predate the study; their variant must keep
+    # building exactly what they ran, while the env entry holds the study's best trial
+    run = ROOT / "results" / "benchmark" / "runs" / f"sac_seed_{seed}"
+    saved = yaml.safe_load((run / "config.yml").read_text())
+    untuned = build_config("sac", "SuperBall-v0", variant="untuned",
+                           n_timesteps=int(saved["n_timesteps"]))
+    assert yaml.safe_load(yaml.safe_dump(untuned.raw)) == saved
+    tuned = build_config("sac", "SuperBall-v0", n_timesteps=int(saved["n_timesteps"]))
+    assert tuned.algo_kwargs["gamma"] == 0.995 and saved["gamma"] == 0.99
 
 
 def _write(tmp_path: Path, data: dict) -> Path:

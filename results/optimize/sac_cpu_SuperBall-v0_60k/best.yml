@@ -1,6 +1,6 @@
 # Best trial of the study sac_cpu_SuperBall-v0: trial 22, 24.584 m (the last
 # evaluation's mean distance: 3 trials of 60 s on normal, seed 0), after 60000 env steps;
-# sac_cpu search space over zoo_configs/sac.yml; the study's trials: 19 complete, 3 pruned, 4 fail.
+# sac_cpu search space over zoo_configs/sac.yml; the study's trials: 21 complete, 11 pruned, 4 fail.
 # Run folder: logs/optimize/sac_cpu_SuperBall-v0/trial_22/sac/SuperBall-v0_1
 SuperBall-v0:
   batch_size: 256
