@@ -1,7 +1,8 @@
 """Which of the stand-in's differences moves a policy's distance: the real-robot trial
 (three 100 s trials, ``python -m sb3_mdgps.evaluation.transfer``) on the hardware stand-in
 with one difference taken back at a time, and on the training robot with only the effects
-a simulator leaves out (lag, latency, lost commands, the accelerometer filter) added.
+a simulator leaves out (lag, latency, lost commands, the accelerometer filter, routing
+friction) added.
 
 Each variant is the ``hardware`` or ``normal`` scenario with parameters fixed through
 ``domain_randomisation={name: [v, v]}`` (a range of one value), so nothing else changes.
@@ -41,12 +42,13 @@ VARIANTS: dict[str, tuple[str, dict[str, list[float]]]] = {
     "stand-in, no latency or lost commands": (
         "hardware", {"command_latency": [0, 0], "command_loss": [0.0, 0.0]}),
     "stand-in, no accelerometer filter": ("hardware", {"accel_filter": [0.0, 0.0]}),
+    "stand-in, no routing friction": ("hardware", {"routing_friction": [0.0, 0.0]}),
     "stand-in, training robot's damping (200 N*s/m)": (
         "hardware", {"cable_damping": [NORMAL.cable_damping] * 2}),
     "stand-in, training robot's rod mass (2.58 kg)": (
         "hardware", {"rod_mass": [NORMAL.rod_mass] * 2}),
     "training robot": ("normal", {}),
-    "training robot + lag, latency, lost commands, filter": ("normal", _EFFECTS),
+    "training robot + lag, latency, lost commands, filter, friction": ("normal", _EFFECTS),
 }
 
 

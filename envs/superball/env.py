@@ -22,6 +22,7 @@ from gymnasium import spaces
 from envs.superball import render as rendering
 from envs.superball import sensor_kernel as sk
 from envs.superball.actions import action_to_motor_angles
+from envs.superball.cable_routing import RoutingFriction
 from envs.superball.command_link import CommandLink
 from envs.superball.cost import DEFAULT_ACTION_WEIGHT, DEFAULT_VELOCITY_WEIGHT, VelocityCost
 from envs.superball.geometry import N_ACTUATED, N_NODES, RING_FACES
@@ -86,6 +87,7 @@ class _EnvSnapshot:
     robot: RobotDraw  # the robot's parameters and sensor levels (drawn, with randomisation)
     link_state: dict[str, Any] | None
     filter_state: np.ndarray | None
+    routing_state: np.ndarray | None = None
 
 
 def _check_initial_faces(faces: Sequence[int] | None) -> tuple[int, ...]:
@@ -158,11 +160,13 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         render_width, render_height: image size of ``"rgb_array"`` (pixels).
 
     What hardware has and a simulator leaves out, each on where the robot's params set it
-    (the ``hardware`` robot sets all four; NTRT's robots none): motors that lag their
+    (the ``hardware`` robot sets all five; NTRT's robots none): motors that lag their
     commands (``params.motor_lag``, :mod:`envs.superball.motor_lag`), commands that arrive
     late or not at all (``params.command_latency``, ``params.command_loss``,
-    :mod:`envs.superball.command_link`) and accelerometer readings low-pass filtered by the
-    IMU (``params.accel_filter``, limited observation only, :mod:`envs.superball.imu_filter`).
+    :mod:`envs.superball.command_link`), accelerometer readings low-pass filtered by the
+    IMU (``params.accel_filter``, limited observation only, :mod:`envs.superball.imu_filter`)
+    and friction in the cables' routing, a play between motor and cable
+    (``params.routing_friction``, :mod:`envs.superball.cable_routing`).
 
     ``info`` (from ``reset`` and ``step``): ``state`` (96-D, :mod:`envs.superball.state`,
     noise-free), ``distance`` (m along +x since the reset), ``com`` (world frame, m),
@@ -271,7 +275,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         self._draw = RobotDraw(self.params, self.scenario.obs_noise, self.scenario.obs_dropout,
                                self.scenario.failed_end_cap)
         self._sensors = self._make_sensors(self._draw)
-        self._servo, self._link, self._accel_filter = self._hardware_effects(self.params)
+        self._servo, self._link, self._accel_filter, self._routing = self._hardware_effects(
+            self.params)
 
         if not isinstance(safe_actions, (bool, np.bool_)):
             raise ValueError(f"safe_actions must be True or False, got {safe_actions!r}")
@@ -340,6 +345,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         if self._link is not None:
             self._link.reset(self._held_targets)
+        if self._routing is not None:
+            self._routing.reset(self.robot.motor_angles)
         # A resting robot: zero acceleration (its own velocities as the previous ones).
         clean = self._clean_observation(state, self._node_vel)
         if self._accel_filter is not None:
@@ -368,10 +375,16 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._servo is None:
             self.robot.set_motor_targets(targets)
             self.world.step_for(CONTROL_DT)
-        else:  # the motors' position loops, one physics step at a time
+        elif self._routing is None:  # the motors' position loops, one physics step at a time
             robot, servo, step = self.robot, self._servo, self.world.step
             for _ in range(self._physics_steps):
                 robot.set_motor_targets(servo.next_target(targets, robot.motor_angles))
+                step()
+        else:  # the loops drive the shafts; each cable follows its shaft through the play
+            robot, servo, routing, step = self.robot, self._servo, self._routing, self.world.step
+            for _ in range(self._physics_steps):
+                routing.shaft = servo.next_target(targets, routing.shaft)
+                robot.set_motor_targets(routing.cable_target(robot.motor_angles))
                 step()
 
         state = self.robot.state()
@@ -449,6 +462,7 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             robot=self._draw,
             link_state=None if self._link is None else self._link.get_state(),
             filter_state=None if self._accel_filter is None else self._accel_filter.get_state(),
+            routing_state=None if self._routing is None else self._routing.get_state(),
         )
 
     def discard_snapshot(self, snap: _EnvSnapshot) -> None:
@@ -489,6 +503,8 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
             self._link.set_state(snap.link_state)
         if self._accel_filter is not None:
             self._accel_filter.set_state(snap.filter_state)
+        if self._routing is not None:
+            self._routing.set_state(snap.routing_state)
 
     def _robot_params(self, name: str) -> SuperBallParams:
         """The params of robot ``name`` with this env's command range."""
@@ -505,24 +521,31 @@ class SuperBallEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _hardware_effects(
         self, params: SuperBallParams
-    ) -> tuple[MotorServo | None, CommandLink | None, AccelerometerFilter | None]:
-        """The motor loops, command link and accelerometer filter ``params`` ask for (None
-        for each that is off, so NTRT's robot runs exactly as before)."""
-        servo = link = accel = None
-        if params.motor_lag != 0.0:
+    ) -> tuple[MotorServo | None, CommandLink | None, AccelerometerFilter | None,
+               RoutingFriction | None]:
+        """The motor loops, command link, accelerometer filter and routing friction
+        ``params`` ask for (None for each that is off, so NTRT's robot runs exactly as
+        before).  Routing friction acts on the motor shafts, so it needs the motor loops
+        (without lag: straight to the command at the motor speed, as NTRT's motors)."""
+        servo = link = accel = routing = None
+        if params.routing_friction != 0.0:
+            routing = RoutingFriction(params.routing_friction, params.actuated_stiffness,
+                                      params.spool_length_per_rad)
+        if params.motor_lag != 0.0 or routing is not None:
             servo = MotorServo(params.motor_lag, params.motor_speed, self.world.physics_dt)
         if params.command_latency != 0 or params.command_loss != 0.0:
             link = CommandLink(params.command_latency, params.command_loss)
         if params.accel_filter != 0.0 and self.observation_mode == "limited":
             accel = AccelerometerFilter(params.accel_filter, CONTROL_DT)
-        return servo, link, accel
+        return servo, link, accel, routing
 
     def _set_robot(self, draw: RobotDraw) -> None:
         """Make ``draw`` this episode's robot: parameters, hardware effects, sensor levels."""
         if draw.params != self.params:
             self.robot.set_params(draw.params)
             self.params = draw.params
-            self._servo, self._link, self._accel_filter = self._hardware_effects(draw.params)
+            self._servo, self._link, self._accel_filter, self._routing = (
+                self._hardware_effects(draw.params))
         sensing = (draw.obs_noise, draw.obs_dropout, draw.failed_end_cap)
         if sensing != (self._draw.obs_noise, self._draw.obs_dropout, self._draw.failed_end_cap):
             self._sensors = self._make_sensors(draw)

@@ -82,6 +82,10 @@ class SuperBallParams:
     #: s, time constant of the IMU's first-order low-pass on the accelerometer readings
     #: (:mod:`envs.superball.imu_filter`).  0: none, the paper's code's 0.1 s mean only.
     accel_filter: float = 0.0
+    #: N, Coulomb friction where each actuated cable runs through its rod: a play of
+    #: ``routing_friction / actuated_stiffness`` between motor and cable rest length
+    #: (:mod:`envs.superball.cable_routing`).  0: NTRT's ideal cable.
+    routing_friction: float = 0.0
 
     @property
     def rod_mass(self) -> float:
@@ -120,7 +124,8 @@ class SuperBallParams:
 
 
 #: The fields of what hardware has and a simulator leaves out (all off on NTRT's robots).
-HARDWARE_EFFECTS = ("motor_lag", "command_latency", "command_loss", "accel_filter")
+HARDWARE_EFFECTS = ("motor_lag", "command_latency", "command_loss", "accel_filter",
+                    "routing_friction")
 
 #: The training robot.
 NORMAL = SuperBallParams()
@@ -163,6 +168,12 @@ HARDWARE = NORMAL.replace(
     # stream cannot carry (gain 0.46 at its 5 Hz Nyquist frequency) and keeps the gait's band
     # (gain 0.96 and 10 deg of lag at 0.5 Hz, a flop every 2 s).
     accel_filter=0.1,
+    # The paper names friction in the cable routing as what defeated the open-loop replay on
+    # the hardware (Sec. V.D) and gives no figure.  Ours: a cable wrapped about 90 degrees
+    # over a guide with a friction coefficient of 0.1-0.2 loses 17-37 % of its tension to it
+    # (capstan law, e^(mu beta) - 1); 20 % of the 100 N nominal pretension is 20 N, a play of
+    # 7.0 mm of rest length (0.78 rad of motor, 2.4 % of the command's stroke) each way.
+    routing_friction=20.0,
 )
 
 #: The training robot driven the way the hardware is driven: NTRT's robot with only the

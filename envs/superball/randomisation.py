@@ -80,6 +80,7 @@ DOMAINS: dict[str, _Domain] = {
     "motor_lag": _Domain("s", 0.0),
     "rod_friction": _Domain("", 0.0),
     "accel_filter": _Domain("s", 0.0),
+    "routing_friction": _Domain("N", 0.0),
     "command_latency": _Domain("control steps", 0.0, integer=True),
     "command_loss": _Domain("probability", 0.0, high=1.0),
     "obs_noise": _Domain("fraction of the nominal span", 0.0),

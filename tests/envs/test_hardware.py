@@ -9,6 +9,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
+from envs.superball.cable_routing import RoutingFriction
 from envs.superball.command_link import CommandLink
 from envs.superball.env import CONTROL_DT, SuperBallEnv
 from envs.superball.imu_filter import AccelerometerFilter
@@ -33,15 +34,16 @@ def test_hardware_robot_takes_the_hardwares_own_figures():
     assert hw.cable_damping == 70.0
     assert hw.cable_speed == 0.26
     assert hw.safe_tension_limit == 250.0
-    assert (hw.motor_lag, hw.command_latency, hw.command_loss, hw.accel_filter) == (
-        0.2, 1, 0.1, 0.1)
+    assert (hw.motor_lag, hw.command_latency, hw.command_loss, hw.accel_filter,
+            hw.routing_friction) == (0.2, 1, 0.1, 0.1, 20.0)
     # the training robot has none of the hardware's effects
     assert (NORMAL.motor_lag, NORMAL.command_latency, NORMAL.command_loss,
-            NORMAL.accel_filter) == (0.0, 0, 0.0, 0.0)
+            NORMAL.accel_filter, NORMAL.routing_friction) == (0.0, 0, 0.0, 0.0, 0.0)
 
 
 def test_lagged_robot_is_the_training_robot_with_only_the_hardwares_effects():
-    effects = ("motor_lag", "command_latency", "command_loss", "accel_filter")
+    effects = ("motor_lag", "command_latency", "command_loss", "accel_filter",
+               "routing_friction")
     assert ROBOTS["lagged"] is LAGGED
     for field in dataclasses.fields(NORMAL):
         want = HARDWARE if field.name in effects else NORMAL
@@ -131,6 +133,66 @@ def test_lagged_motor_in_the_env_lags_its_command(make_env):
     np.testing.assert_allclose(fractions["plain"], 1.0, atol=1e-9)
     np.testing.assert_allclose(fractions["lagged"][1], 1.0 - math.exp(-1.0), atol=1e-6)
     np.testing.assert_allclose(fractions["lagged"][5], 1.0 - math.exp(-3.0), atol=1e-6)
+
+
+# --- friction in the cable routing ------------------------------------------------------
+
+
+def test_routing_play_holds_the_cable_until_the_motor_turns_its_width_past():
+    routing = RoutingFriction(20.0, 2850.0, 0.009)
+    w = routing.half_width
+    assert w == pytest.approx(20.0 / 2850.0 / 0.009)  # 7.0 mm of rest length, 0.78 rad
+    routing.reset(np.full(12, 10.0))
+    cable = np.full(12, 10.0)
+    path = []
+    for shaft in [*np.linspace(10.0, 15.0, 11), *np.linspace(15.0, 10.0, 11)]:
+        routing.shaft = np.full(12, shaft)
+        cable = routing.cable_target(cable)
+        path.append((shaft, cable[0]))
+    shafts, cables = np.array(path).T
+    # out: the cable trails the shaft by w once the play is taken up
+    np.testing.assert_allclose(cables[10], 15.0 - w)
+    # back: it holds until the shaft has turned 2 w, then trails it on the other side
+    held = (shafts[11:] > 15.0 - 2 * w)
+    np.testing.assert_allclose(cables[11:][held], 15.0 - w)
+    np.testing.assert_allclose(cables[-1], 10.0 + w)
+    # a loop: the same shaft angle, two cable rest lengths 2 w apart (mid-stroke)
+    assert cables[5] - cables[16] == pytest.approx(-2 * w)
+
+
+@pytest.mark.parametrize("args,match", [
+    ((-1.0, 2850.0, 0.009), "routing_friction must be"),
+    ((math.inf, 2850.0, 0.009), "routing_friction must be"),
+    ((20.0, 0.0, 0.009), "actuated_stiffness must be"),
+])
+def test_routing_friction_rejects_bad_constants(args, match):
+    with pytest.raises(ValueError, match=match):
+        RoutingFriction(*args)
+
+
+def test_routing_friction_in_the_env_leaves_each_cable_the_play_short_of_its_command(make_env):
+    """One motor driven out and back on a resting robot: without friction its cable reaches
+    each command; with it, the cable stops the play short of the command on the way out and
+    the play beyond it on the way back (a loop 2 w wide, so 2 F high in the spring force)."""
+    p = NORMAL
+    out, back = np.full(12, -1.0), np.full(12, -1.0)
+    out[0], back[0] = 0.0, -0.4
+    commands = [p.motor_min_angle + (a + 1.0) / 2.0 * (p.motor_max_angle - p.motor_min_angle)
+                for a in (out[0], back[0])]
+    ends = {}
+    for friction in (0.0, 20.0):
+        env = make_env("state", domain_randomisation={"routing_friction": [friction] * 2},
+                       **QUIET)
+        env.reset(seed=0, options={"face": 0})
+        reached = []
+        for action in (out, back):
+            for _ in range(10):  # long enough for the motor to arrive at the cable speed
+                _, _, _, _, info = env.step(action)
+            reached.append(info["state"][MOTOR_POS][0])
+        ends[friction] = np.array(reached)
+    w = RoutingFriction(20.0, p.actuated_stiffness, p.spool_length_per_rad).half_width
+    np.testing.assert_allclose(ends[0.0], commands, atol=1e-6)
+    np.testing.assert_allclose(ends[20.0], [commands[0] - w, commands[1] + w], atol=1e-6)
 
 
 # --- the command link ---------------------------------------------------------------------
