@@ -24,9 +24,9 @@ kept in the env's snapshots.  The tension cap still applies to the cable on top.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from envs.superball.checks import check_constants
 
 
 class RoutingFriction:
@@ -39,13 +39,9 @@ class RoutingFriction:
     """
 
     def __init__(self, friction: float, stiffness: float, length_per_rad: float) -> None:
-        for name, value, positive in (("routing_friction", friction, False),
-                                      ("actuated_stiffness", stiffness, True),
-                                      ("spool_length_per_rad", length_per_rad, True)):
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and (value > 0 if positive else value >= 0)):
-                kind = "> 0" if positive else ">= 0"
-                raise ValueError(f"{name} must be a finite number {kind}, got {value!r}")
+        check_constants(("routing_friction", friction, False),
+                        ("actuated_stiffness", stiffness, True),
+                        ("spool_length_per_rad", length_per_rad, True))
         #: half-width of the play in motor angle (rad)
         self.half_width = float(friction) / float(stiffness) / float(length_per_rad)
         self.shaft = np.zeros(0)

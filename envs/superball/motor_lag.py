@@ -31,6 +31,8 @@ import math
 
 import numpy as np
 
+from envs.superball.checks import check_constants
+
 
 class MotorServo:
     """The saturated proportional position loop of every motor (module doc).
@@ -42,12 +44,8 @@ class MotorServo:
     """
 
     def __init__(self, time_constant: float, speed: float, dt: float) -> None:
-        for name, value, positive in (("motor_lag", time_constant, False),
-                                      ("motor speed", speed, True), ("dt", dt, True)):
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value) and (value > 0 if positive else value >= 0)):
-                kind = "> 0" if positive else ">= 0"
-                raise ValueError(f"{name} must be a finite number {kind}, got {value!r}")
+        check_constants(("motor_lag", time_constant, False), ("motor speed", speed, True),
+                        ("dt", dt, True))
         self.time_constant = float(time_constant)
         self.speed = float(speed)
         self.dt = float(dt)
