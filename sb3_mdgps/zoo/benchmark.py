@@ -191,12 +191,16 @@ def _check_run_joins(algo: str, run_dir: Path, spec: Mapping[str, Any],
 def merge_benchmarks(
     parts: Sequence[str | Path], out: str | Path,
     runs: Mapping[str, Sequence[str | Path]] | None = None, command: str = "",
-    up_to: int | None = None,
+    up_to: int | None = None, protocol: BenchmarkSpec | None = None,
 ) -> dict[str, Any]:
     """One benchmark from parts run apart (one process per core) and from runs made outside
     it (``runs``: algo -> run folders, e.g. a training run of the same protocol), checked to
     share the protocol; summarised into ``out``.  An (algo, seed) met twice is an error
     naming both places, and nothing is written before every check has passed.
+
+    Without parts, ``protocol`` is the protocol the runs must share (its algos and seeds are
+    ignored: they are the runs'), and the hand-engineered reference is evaluated on its
+    trials once every run has passed its check.
 
     ``up_to`` (env steps) lets parts and runs of different budgets join: each is read up to
     ``up_to`` steps, which is the benchmark's budget, and must have trained at least that
@@ -209,11 +213,17 @@ def merge_benchmarks(
         if not (part / MANIFEST).is_file():
             raise FileNotFoundError(f"{part} holds no {MANIFEST}")
         manifests.append((part, json.loads((part / MANIFEST).read_text())))
-    if not manifests:
-        raise ValueError("merge needs at least one benchmark folder (its spec and reference)")
-    first_part, first = manifests[0]
-    spec = dict(first["spec"])
-    variants: dict[str, str] = {}
+    if manifests and protocol is not None:
+        raise ValueError("give benchmark folders or a protocol for the runs, not both")
+    if manifests:
+        first_part, first = manifests[0]
+        spec = dict(first["spec"])
+    elif protocol is not None and runs:
+        first, spec = {}, {**asdict(protocol), "algos": [], "seeds": []}
+    else:
+        raise ValueError("merge needs at least one benchmark folder (its spec and reference), "
+                         "or runs and the protocol they share")
+    variants: dict[str, str] = {} if manifests else dict(spec["variants"])
     seen: dict[tuple[str, int], str] = {}
     seeded: dict[str, list[tuple[int, str]]] = {}
 
@@ -262,10 +272,11 @@ def merge_benchmarks(
     spec["algos"] = [a for a in dict.fromkeys([*spec["algos"], *seeded]) if a in seeded]
     spec["seeds"] = sorted({seed for _, seed in seen})
     merged = {algo: [run for _, run in sorted(pairs)] for algo, pairs in seeded.items()}
+    reference = first.get("reference") if manifests else reference_distance(protocol)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     manifest = {
-        "spec": spec, "command": command, "runs": merged, "reference": first.get("reference"),
+        "spec": spec, "command": command, "runs": merged, "reference": reference,
         "parts": [{"folder": str(p), "command": m.get("command", ""),
                    "elapsed_s": m.get("elapsed_s"), "machine": m.get("machine", "")}
                   for p, m in manifests],
@@ -323,11 +334,15 @@ def summarize(
     table = markdown_table(summaries, seconds)
     curve_table = markdown_curve_table(summaries, grid)
     header = [f"# Benchmark {env}".rstrip(), ""]
-    if manifest.get("parts"):
-        header += ["Run in parts, side by side, then merged:", "", "```bash"]
-        header += [p["command"] for p in manifest["parts"]] + [manifest.get("command", ""), "```"]
+    if manifest.get("parts") or manifest.get("added_runs"):
+        if manifest.get("parts"):
+            header += ["Run in parts, side by side, then merged:", "", "```bash"]
+            header += [p["command"] for p in manifest["parts"]]
+        else:
+            header += ["Gathered from training runs of one protocol:", "", "```bash"]
+        header += [manifest.get("command", ""), "```"]
         header += [""] + [f"- `{p['folder']}`: {p['elapsed_s']:.0f} s ({p['machine']})"
-                          for p in manifest["parts"] if p.get("elapsed_s")]
+                          for p in manifest.get("parts", []) if p.get("elapsed_s")]
         for algo, dirs in manifest.get("added_runs", {}).items():
             header.append(f"- {algo}: training runs of the same protocol, "
                           + ", ".join(f"`{d}`" for d in dirs))

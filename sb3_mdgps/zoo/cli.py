@@ -18,6 +18,7 @@ from sb3_mdgps.zoo.config import EXPRESSION_KEYS, ConfigError
 from sb3_mdgps.zoo.literals import LiteralError, parse_key_values
 
 if TYPE_CHECKING:
+    from sb3_mdgps.zoo.benchmark import BenchmarkSpec
     from sb3_mdgps.zoo.train import TrainOptions
 
 
@@ -140,10 +141,13 @@ def _benchmark_parser(sub: argparse._SubParsersAction) -> None:
                    help="train nothing: merge these benchmark folders (run apart, say one "
                    "process per core) into --out")
     p.add_argument("--add-runs", nargs="+", default=None, metavar="ALGO:RUN_DIR",
-                   help="with --merge: training runs of the same protocol to count as seeds")
+                   help="training runs of the same protocol to count as seeds (train "
+                   "nothing); without --merge they must share the protocol of -n and the "
+                   "--eval-*, --scenario, --variant, --env-kwargs flags")
     p.add_argument("--up-to", type=int, default=None, metavar="STEPS",
-                   help="with --merge: read every part and run up to STEPS env steps (the "
-                   "merged budget), so runs trained longer join; without it budgets must match")
+                   help="with --merge or --add-runs: read every part and run up to STEPS env "
+                   "steps (the budget, in place of -n), so runs trained longer join; without "
+                   "it budgets must match")
 
 
 def _plot_parser(sub: argparse._SubParsersAction) -> None:
@@ -291,22 +295,10 @@ def _runs_by_name(items: list[str], option: str) -> dict[str, list[str]]:
     return runs
 
 
-def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
-    from sb3_mdgps.zoo.benchmark import BenchmarkSpec, merge_benchmarks, run_benchmark
+def _benchmark_spec(args: argparse.Namespace) -> BenchmarkSpec:
+    from sb3_mdgps.zoo.benchmark import BenchmarkSpec
 
-    command = "python -m sb3_mdgps.zoo " + shlex.join(argv)
-    if (args.add_runs or args.up_to is not None) and not args.merge:
-        raise ConfigError("--add-runs and --up-to need --merge (the benchmark folders it joins)")
-    if args.merge:
-        try:
-            merge_benchmarks(args.merge, args.out,
-                             _runs_by_name(args.add_runs or [], "--add-runs"), command,
-                             up_to=args.up_to)
-        except ValueError as exc:  # parts that do not fit together: a usage error
-            raise ConfigError(str(exc)) from exc
-        print((Path(args.out) / "summary.md").read_text())
-        return 0
-    spec = BenchmarkSpec(
+    return BenchmarkSpec(
         env=args.env, algos=tuple(args.algos), budget=args.budget, seeds=tuple(args.seeds),
         eval_freq=args.eval_freq, eval_trials=args.eval_trials, eval_seconds=args.eval_seconds,
         eval_seed=args.eval_seed, scenario=args.scenario,
@@ -314,7 +306,26 @@ def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
         env_kwargs=parse_key_values(args.env_kwargs, "--env-kwargs"),
         conf_dir=args.conf_dir, threads=args.threads,
     )
-    summary = run_benchmark(spec, args.out, args.log_folder, command)
+
+
+def _benchmark(args: argparse.Namespace, argv: list[str]) -> int:
+    from sb3_mdgps.zoo.benchmark import merge_benchmarks, run_benchmark
+
+    command = "python -m sb3_mdgps.zoo " + shlex.join(argv)
+    if args.up_to is not None and not (args.merge or args.add_runs):
+        raise ConfigError("--up-to needs --merge or --add-runs (the parts or runs it reads)")
+    if args.merge or args.add_runs:
+        # training runs alone: the protocol flags are the one they must share
+        protocol = None if args.merge else _benchmark_spec(args)
+        try:
+            merge_benchmarks(args.merge or [], args.out,
+                             _runs_by_name(args.add_runs or [], "--add-runs"), command,
+                             up_to=args.up_to, protocol=protocol)
+        except ValueError as exc:  # parts that do not fit together: a usage error
+            raise ConfigError(str(exc)) from exc
+        print((Path(args.out) / "summary.md").read_text())
+        return 0
+    summary = run_benchmark(_benchmark_spec(args), args.out, args.log_folder, command)
     print((Path(args.out) / "summary.md").read_text())
     return 0 if summary else 1
 

@@ -238,9 +238,33 @@ def test_merge_refuses_a_seed_twice_and_a_run_of_another_protocol(tmp_path, conf
     assert main(["benchmark", "--merge", str(tmp_path / "a"), "--add-runs",
                  f"ppo:{other.root}", "--out", str(out)]) == 2
     assert "eval_trials=2 (benchmark: 1)" in capsys.readouterr().err
+    # runs alone are checked against the protocol flags (here the defaults: budget 100,000)
     assert main(["benchmark", "--add-runs", f"ppo:{other.root}", "--out", str(out)]) == 2
-    assert "--add-runs and --up-to need --merge" in capsys.readouterr().err
+    assert "n_timesteps=16 (benchmark: 100000)" in capsys.readouterr().err
+    assert main(["benchmark", "--up-to", "16", "--out", str(out)]) == 2
+    assert "--up-to needs --merge or --add-runs" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_training_runs_alone_make_a_benchmark_with_its_reference(tmp_path, conf_dir):
+    spec = BenchmarkSpec(algos=("ppo", "sac"), budget=16, seeds=(0,), eval_freq=8,
+                         eval_trials=1, eval_seconds=0.3, conf_dir=str(conf_dir))
+    run_benchmark(spec, tmp_path / "bench")
+    ppo, sac = (train(spec.options(algo, 1, tmp_path / "extra")) for algo in ("ppo", "sac"))
+    out = tmp_path / "gathered"
+    flags = ["--env", "SuperBall-v0", "-n", "16", "--eval-freq", "8", "--eval-trials", "1",
+             "--eval-seconds", "0.3", "--conf-dir", str(conf_dir), "--out", str(out)]
+    assert main(["benchmark", "--add-runs", f"sac:{sac.root}", f"ppo:{ppo.root}", *flags]) == 0
+    manifest = json.loads((out / "benchmark.json").read_text())
+    assert manifest["spec"]["algos"] == ["sac", "ppo"] and manifest["spec"]["seeds"] == [1]
+    assert manifest["parts"] == [] and manifest["runs"]["ppo"] == [str(ppo.root)]
+    # the reference is the gait on the same trials as a benchmark of this protocol measured
+    ran = json.loads((tmp_path / "bench" / "benchmark.json").read_text())["reference"]
+    np.testing.assert_allclose(manifest["reference"]["distances"], ran["distances"],
+                               rtol=0, atol=1e-12)
+    text = (out / "summary.md").read_text()
+    assert "Gathered from training runs of one protocol" in text
+    assert f"- ppo: training runs of the same protocol, `{ppo.root}`" in text
 
 
 def test_merge_up_to_reads_longer_runs_as_the_budget_they_began_as(tmp_path, conf_dir, capsys):
