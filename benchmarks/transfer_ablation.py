@@ -47,6 +47,8 @@ VARIANTS: dict[str, tuple[str, dict[str, list[float]]]] = {
         "hardware", {"cable_damping": [NORMAL.cable_damping] * 2}),
     "stand-in, training robot's rod mass (2.58 kg)": (
         "hardware", {"rod_mass": [NORMAL.rod_mass] * 2}),
+    "stand-in, solid-cylinder rods (no end-cap mass)": (
+        "hardware", {"end_cap_mass_fraction": [0.0, 0.0]}),
     "training robot": ("normal", {}),
     "training robot + lag, latency, lost commands, filter, friction": ("normal", _EFFECTS),
 }

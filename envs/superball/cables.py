@@ -69,9 +69,14 @@ def motor_step(
 
 
 def rod_inertia(params: SuperBallParams) -> tuple[float, float]:
-    """Transverse and axial moments of inertia (kg m^2) of NTRT's solid-cylinder rod."""
+    """Transverse and axial moments of inertia (kg m^2) of a rod: NTRT's solid cylinder
+    holding ``1 - end_cap_mass_fraction`` of its mass, and two point masses at its ends the
+    rest (about its centre, transverse only; the axial moment stays the cylinder's, so a
+    rod's spin keeps NTRT's response)."""
     m, r, length = params.rod_mass, params.rod_radius, params.rod_length
-    return m * (3 * r**2 + length**2) / 12, 0.5 * m * r**2
+    caps = params.end_cap_mass_fraction
+    cylinder_t = m * (3 * r**2 + length**2) / 12
+    return (1 - caps) * cylinder_t + caps * m * (length / 2) ** 2, 0.5 * m * r**2
 
 
 class CableNetwork:

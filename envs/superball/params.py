@@ -37,6 +37,10 @@ class SuperBallParams:
     #: spin.  (With the cables on the axis nothing did, PyBullet pumped energy into the spin
     #: and 1.6e-3 was needed to keep the robot whole.)
     rod_spin_damping: float = 0.0
+    #: Fraction of each rod's mass carried by its two end caps, modelled as point masses at
+    #: the rod's ends (they raise its transverse inertia, not its mass or axial inertia).
+    #: 0: NTRT's solid cylinder.
+    end_cap_mass_fraction: float = 0.0
 
     # --- cables -----------------------------------------------------------------
     passive_stiffness: float = 998.25  # N/m, NTRT (HW 998)
@@ -140,9 +144,14 @@ HARDWARE = NORMAL.replace(
     # HW kinematics code (the dissertation says 1.7 m)
     rod_length=1.67,
     # HW: the robot weighs ~21 kg, 3.5 kg a rod (NTRT's six solid cylinders: 15.5 kg); as a
-    # solid cylinder of 1.67 m x 0.035 m that is 544.6 kg/m^3.  (The hardware's mass sits
-    # in its end caps, so its rods' inertia is larger than a solid cylinder's; not modelled.)
+    # solid cylinder of 1.67 m x 0.035 m that is 544.6 kg/m^3.
     rod_density=21.0 / 6.0 / (math.pi * 0.035**2 * 1.67),
+    # No published figure.  Each rod is two end-cap modules (motor with encoder, IMU, control
+    # board; the paper, Sec. III) joined by a tube: an aluminium tube 1.67 m long weighs
+    # 0.7 kg (35 mm across, 1.5 mm wall) to 1.9 kg (70 mm, 2 mm), leaving the end caps 80 %
+    # to 45 % of the 3.5 kg.  Ours: 0.6, between them (transverse inertia 2.1x the solid
+    # cylinder's; across 0.45-0.8 the stand-in's distances move by under 10 %, docs).
+    end_cap_mass_fraction=0.6,
     passive_stiffness=998.0,  # N/m, HW
     actuated_stiffness=2850.0,  # N/m, HW (the low end of its 2,850-3,150)
     cable_damping=70.0,  # N*s/m, HW kinematics code

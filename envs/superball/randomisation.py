@@ -79,6 +79,8 @@ DOMAINS: dict[str, _Domain] = {
     "cable_speed": _Domain("m/s", 0.0, low_open=True),
     "motor_lag": _Domain("s", 0.0),
     "rod_friction": _Domain("", 0.0),
+    "end_cap_mass_fraction": _Domain("fraction of the rod's mass", 0.0, high=1.0,
+                                     high_open=False),
     "accel_filter": _Domain("s", 0.0),
     "routing_friction": _Domain("N", 0.0),
     "command_latency": _Domain("control steps", 0.0, integer=True),

@@ -66,6 +66,9 @@ def _check_params(p: SuperBallParams) -> None:
     if not p.spool_min_angle <= p.initial_motor_angle <= p.spool_max_angle:
         raise ValueError(f"params.initial_motor_angle {p.initial_motor_angle} is outside the "
                          f"spool range [{p.spool_min_angle}, {p.spool_max_angle}]")
+    if not 0 <= p.end_cap_mass_fraction <= 1:
+        raise ValueError("params.end_cap_mass_fraction must be in [0, 1], got "
+                         f"{p.end_cap_mass_fraction!r}")
     if not 0 < p.rod_radius < 0.25 * p.rod_length:
         raise ValueError(f"params.rod_radius {p.rod_radius} must be below a quarter of "
                          f"rod_length {p.rod_length} (the anchors sit on the rod surface)")

@@ -18,6 +18,7 @@ from envs.superball.params import HARDWARE, LAGGED, NORMAL, ROBOTS
 from envs.superball.randomisation import DEFAULT_RANGES, DOMAINS, DomainRandomisation
 from envs.superball.scenarios import ALL_PRESETS, PRESETS, Scenario, make_scenario
 from envs.superball.state import MOTOR_POS
+from sb3_mdgps.agents.faces import RING_FACE_MOTORS
 
 QUIET = {"obs_noise": 0.0, "obs_dropout": 0.0, "safe_actions": False}
 
@@ -36,6 +37,7 @@ def test_hardware_robot_takes_the_hardwares_own_figures():
     assert hw.safe_tension_limit == 250.0
     assert (hw.motor_lag, hw.command_latency, hw.command_loss, hw.accel_filter,
             hw.routing_friction) == (0.2, 1, 0.1, 0.1, 20.0)
+    assert hw.end_cap_mass_fraction == 0.6 and NORMAL.end_cap_mass_fraction == 0.0
     # the training robot has none of the hardware's effects
     assert (NORMAL.motor_lag, NORMAL.command_latency, NORMAL.command_loss,
             NORMAL.accel_filter, NORMAL.routing_friction) == (0.0, 0, 0.0, 0.0, 0.0)
@@ -76,6 +78,52 @@ def test_hardware_stand_in_rests_at_the_hardwares_pretension():
 
     eq = settled_configuration(HARDWARE, 0.005, 9.80665, 0, (HARDWARE.initial_motor_angle,) * 12)
     assert 90.0 < float(np.mean(eq.tensions)) < 110.0
+
+
+def test_end_cap_mass_is_two_point_masses_at_the_rod_ends():
+    """Parallel axes: a cylinder of the rest of the mass plus f*m/2 at each end, L/2 out."""
+    from envs.superball.cables import rod_inertia
+
+    m, r, length = HARDWARE.rod_mass, HARDWARE.rod_radius, HARDWARE.rod_length
+    solid_t, solid_a = rod_inertia(HARDWARE.replace(end_cap_mass_fraction=0.0))
+    assert solid_t == pytest.approx(m * (3 * r**2 + length**2) / 12)
+    caps_t, caps_a = rod_inertia(HARDWARE.replace(end_cap_mass_fraction=0.8))
+    assert caps_t == pytest.approx(0.2 * solid_t + 2 * (0.4 * m) * (length / 2) ** 2)
+    assert caps_a == solid_a == pytest.approx(0.5 * m * r**2)
+    # the rods in the simulator carry it
+    env = SuperBallEnv(scenario="hardware", **QUIET)
+    try:
+        inertia = pb.getDynamicsInfo(env.robot.body_ids[0], -1,
+                                     physicsClientId=env.world.client)[2]
+        assert inertia == pytest.approx((*rod_inertia(HARDWARE)[:1] * 2,
+                                         rod_inertia(HARDWARE)[1]))
+    finally:
+        env.close()
+
+
+def test_end_cap_heavy_rods_tip_more_slowly(make_env):
+    """The same flop from the same start: heavier ends turn the rods, and so move the robot,
+    less in the first second."""
+    moved = {}
+    for caps in (0.0, 1.0):
+        env = make_env(scenario="hardware", domain_randomisation={
+            "end_cap_mass_fraction": [caps, caps]}, **QUIET)
+        env.reset(seed=0, options={"condition": 0})
+        start = env.robot.com()
+        action = np.full(env.action_space.shape, -1.0)
+        action[RING_FACE_MOTORS[env.initial_faces[0]]] = 1.0  # the ground face's cable
+        for _ in range(10):
+            env.step(action)
+        moved[caps] = float(np.linalg.norm((env.robot.com() - start)[:2]))
+    assert moved[0.0] > 0.05  # it flops
+    assert moved[1.0] < 0.9 * moved[0.0]  # measured: 0.075 against 0.091 m
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, math.nan])
+def test_end_cap_mass_fraction_outside_zero_to_one_is_an_error(value):
+    with pytest.raises(ValueError, match="end_cap_mass_fraction"):
+        SuperBallEnv(scenario="hardware", domain_randomisation={
+            "end_cap_mass_fraction": [value, 0.5]})
 
 
 # --- lagging motors -----------------------------------------------------------------------
