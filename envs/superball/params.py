@@ -149,7 +149,7 @@ HARDWARE = NORMAL.replace(
     # No published figure.  Each rod is two end-cap modules (motor with encoder, IMU, control
     # board; the paper, Sec. III) joined by a tube: an aluminium tube 1.67 m long weighs
     # 0.7 kg (35 mm across, 1.5 mm wall) to 1.9 kg (70 mm, 2 mm), leaving the end caps 80 %
-    # to 45 % of the 3.5 kg.  Ours: 0.6, between them (transverse inertia 2.1x the solid
+    # to 45 % of the 3.5 kg.  Ours: 0.6, between them (transverse inertia 2.2x the solid
     # cylinder's; across 0.45-0.8 the stand-in's distances move by under 10 %, docs).
     end_cap_mass_fraction=0.6,
     passive_stiffness=998.0,  # N/m, HW
