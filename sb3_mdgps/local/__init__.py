@@ -20,7 +20,7 @@ from sb3_mdgps.local.lqr import (
     forward_pass,
     lqr,
 )
-from sb3_mdgps.local.policy import LinearGaussianPolicy
+from sb3_mdgps.local.policy import LinearGaussianPolicy, geometric_mean
 from sb3_mdgps.local.prior import GMMPrior
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "backward_pass",
     "fit_dynamics",
     "forward_pass",
+    "geometric_mean",
     "kl_constrained_lqr",
     "kl_penalty",
     "lqr",

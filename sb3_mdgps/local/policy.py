@@ -147,3 +147,29 @@ class LinearGaussianPolicy:
 
     def __repr__(self) -> str:
         return f"LinearGaussianPolicy(T={self.T}, dX={self.dX}, dU={self.dU})"
+
+
+def geometric_mean(p: LinearGaussianPolicy, q: LinearGaussianPolicy,
+                   weight: float) -> LinearGaussianPolicy:
+    """The normalised geometric mean p^w q^(1-w) of two linear-Gaussian policies, step by
+    step: precision w P_p + (1-w) P_q, and the mean its precision-weighted blend of the two
+    means (gains and open-loop terms alike).  ``weight`` 1 gives ``p``, 0 gives ``q``.
+
+    The anchor of MDGPS's C-step with ``c_step_policy_weight`` below 1: a KL bound to it
+    holds the new controller near both the global policy (``p``) and the last controller
+    (``q``), as a Gaussian product does."""
+    if not 0.0 <= weight <= 1.0:
+        raise ValueError(f"weight must be in [0, 1], got {weight!r}")
+    if (p.T, p.dU, p.dX) != (q.T, q.dU, q.dX):
+        raise ValueError(f"policies differ in shape: (T, dU, dX) {(p.T, p.dU, p.dX)} and "
+                         f"{(q.T, q.dU, q.dX)}")
+    if weight == 1.0:
+        return p
+    if weight == 0.0:
+        return q
+    wp, wq = weight * p.precision, (1.0 - weight) * q.precision
+    cov = np.linalg.inv(wp + wq)
+    K = cov @ (wp @ p.K + wq @ q.K)
+    k = np.einsum("tuv,tv->tu", cov, np.einsum("tuv,tv->tu", wp, p.k)
+                  + np.einsum("tuv,tv->tu", wq, q.k))
+    return LinearGaussianPolicy(K, k, cov)

@@ -22,6 +22,7 @@ from sb3_mdgps.local import (
     LinearGaussianPolicy,
     QuadraticCost,
     forward_pass,
+    geometric_mean,
     kl_constrained_lqr,
     solve_kl_constrained_per_step,
 )
@@ -171,6 +172,10 @@ class CStepTask:
     base_kl_step: float
     step_rule: str  # "laplace" or "samples" (MDGPS's STEP_RULES)
     step_bounds: tuple[float, float]
+    # the C-step's KL anchor: the geometric mean of the policy's linearisation (this weight)
+    # and the last controller (the rest); 1: the paper's MDGPS, the controller unused
+    policy_weight: float = 1.0
+    controller: LinearGaussianPolicy | None = None
 
 
 @dataclass
@@ -214,10 +219,15 @@ def c_step_task(env: gym.Env | None, task: CStepTask) -> CStepResult:
     # Laplace estimate of the global policy's cost under this iteration's model.
     laplace = expected_cost(pol_lin, task.dynamics, task.cost)
     step_mult = adjusted_step_mult(task, laplace)
+    anchor = pol_lin
+    if task.policy_weight < 1.0:
+        if task.controller is None:
+            raise ValueError("a C-step anchored partly to the last controller needs it")
+        anchor = geometric_mean(pol_lin, task.controller, task.policy_weight)
     ctrl, eta, kl = c_step(
         task.dynamics,
         task.cost,
-        pol_lin,
+        anchor,
         task.base_kl_step * step_mult,
         task.eta,
     )

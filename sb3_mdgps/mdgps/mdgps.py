@@ -222,6 +222,11 @@ class MDGPS(BaseAlgorithm):
         estimate under the new fitted dynamics) or ``"samples"`` (the change in the mean
         sampled cost of the global policy, which the fitted model cannot inflate; only with
         on-policy sampling).
+    :param c_step_policy_weight: what the C-step's KL bound holds each new controller to:
+        1 (default) the global policy's linearisation, the paper's MDGPS (Algorithm 2, line
+        13); w < 1 the geometric mean of that (weight w) and the controller's own last
+        iteration (1 - w), so controllers the network cannot yet imitate keep their progress
+        (ours; 0 is trajectory optimisation alone, the Table II code's constraint).
     :param noise_smoothing: sigma (steps) of the Gaussian filter on the exploration noise.
     :param policy_train_steps: S-step minibatch steps per iteration.
     :param batch_size: S-step minibatch size.
@@ -276,6 +281,7 @@ class MDGPS(BaseAlgorithm):
         min_step_mult: float = DEFAULT_MIN_STEP_MULT,
         max_step_mult: float = DEFAULT_MAX_STEP_MULT,
         step_rule: str = "laplace",
+        c_step_policy_weight: float = 1.0,
         noise_smoothing: float = 2.0,
         policy_train_steps: int = 5000,
         batch_size: int = 25,
@@ -333,6 +339,10 @@ class MDGPS(BaseAlgorithm):
         _check_finite("dynamics_regularization", dynamics_regularization, 0.0)
         _check_finite("noise_smoothing", noise_smoothing, 0.0)
         _check_finite("max_step_mult", max_step_mult, float(min_step_mult))
+        _check_finite("c_step_policy_weight", c_step_policy_weight, 0.0)
+        if c_step_policy_weight > 1.0:
+            raise ValueError("c_step_policy_weight must be in [0, 1], got "
+                             f"{c_step_policy_weight!r}")
         if not callable(learning_rate):
             _check_finite("learning_rate", learning_rate, 0.0, strict=True)
         for name, value in (("policy_lr_decay", policy_lr_decay), ("clip_actions", clip_actions),
@@ -375,6 +385,7 @@ class MDGPS(BaseAlgorithm):
         self.min_step_mult = float(min_step_mult)
         self.max_step_mult = float(max_step_mult)
         self.step_rule = str(step_rule)
+        self.c_step_policy_weight = float(c_step_policy_weight)
         self.noise_smoothing = float(noise_smoothing)
         self.policy_train_steps = int(policy_train_steps)
         self.batch_size = int(batch_size)
@@ -832,6 +843,8 @@ class MDGPS(BaseAlgorithm):
             base_kl_step=self.base_kl_step,
             step_rule=self.step_rule,
             step_bounds=(self.min_step_mult, self.max_step_mult),
+            policy_weight=self.c_step_policy_weight,
+            controller=state["controllers"][c][seg],
         )
 
     def _commit_c_step(

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from local_systems import random_cost, random_spd
 
-from sb3_mdgps.local import LinearDynamics, LinearGaussianPolicy, QuadraticCost
+from sb3_mdgps.local import LinearDynamics, LinearGaussianPolicy, QuadraticCost, geometric_mean
 
 
 def make_policy(rng: np.random.Generator, T: int = 4, dX: int = 3, dU: int = 2):
@@ -22,6 +22,30 @@ def test_act_samples_have_policy_moments() -> None:
     assert np.allclose(u.mean(axis=0), pol.K[2] @ x + pol.k[2], atol=0.02)
     assert np.allclose(np.cov(u.T), pol.cov[2], atol=0.03)
     assert np.allclose(pol.act(2, x, noise=np.zeros(2)), pol.mean(2, x))
+
+
+def _log_density(pol: LinearGaussianPolicy, t: int, x: np.ndarray, u: np.ndarray) -> float:
+    r = u - pol.mean(t, x)
+    return float(-0.5 * r @ pol.precision[t] @ r - 0.5 * pol.log_det_cov[t])
+
+
+def test_geometric_mean_is_the_normalised_product_of_the_powers() -> None:
+    """log g(u|x) = w log p(u|x) + (1-w) log q(u|x) - log Z(x): differences in u at one x
+    agree, whatever the state."""
+    rng = np.random.default_rng(3)
+    p, q = make_policy(rng), make_policy(rng)
+    g = geometric_mean(p, q, 0.3)
+    for t in range(p.T):
+        x = rng.standard_normal(3)
+        u1, u2 = rng.standard_normal(2), rng.standard_normal(2)
+        want = (0.3 * (_log_density(p, t, x, u1) - _log_density(p, t, x, u2))
+                + 0.7 * (_log_density(q, t, x, u1) - _log_density(q, t, x, u2)))
+        assert _log_density(g, t, x, u1) - _log_density(g, t, x, u2) == pytest.approx(want)
+    assert geometric_mean(p, q, 1.0) is p and geometric_mean(p, q, 0.0) is q
+    with pytest.raises(ValueError, match="weight must be in"):
+        geometric_mean(p, q, 1.2)
+    with pytest.raises(ValueError, match="differ in shape"):
+        geometric_mean(p, make_policy(rng, T=3), 0.5)
 
 
 def test_mean_actions_of_trajectories_are_each_steps_mean() -> None:

@@ -422,3 +422,23 @@ def test_s_step_history_trains_on_earlier_iterations_samples(history: int, monke
             np.testing.assert_array_equal(obs[j * rows:(j + 1) * rows], earlier[0][-rows:])
             np.testing.assert_array_equal(target[j * rows:(j + 1) * rows], earlier[1][-rows:])
     assert len(model._train_state["s_step_history"]) == min(4, history)
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.5, 1.0])
+def test_c_step_anchor_weight_sets_how_much_the_network_moves_the_controllers(weight) -> None:
+    """With the C-step anchored to the last controller alone (weight 0), off-policy samples
+    and a fixed step, the controllers are the same whatever the network learns; with any
+    weight of the global policy in the anchor they follow the network."""
+    from sb3_mdgps import MDGPS
+
+    def controllers(learning_rate: float) -> list:
+        model = MDGPS("PointMass-v0", c_step_policy_weight=weight, on_policy_from=None,
+                      min_step_mult=1.0, max_step_mult=1.0, n_iterations=3,
+                      learning_rate=learning_rate, seed=0, **ONE_ITERATION)
+        model.learn()
+        return [ctrl for segs in model._train_state["controllers"] for ctrl in segs]
+
+    slow, fast = controllers(1e-4), controllers(3e-2)
+    same = all(np.allclose(a.K, b.K) and np.allclose(a.k, b.k) and np.allclose(a.cov, b.cov)
+               for a, b in zip(slow, fast, strict=True))
+    assert same == (weight == 0.0)

@@ -98,6 +98,9 @@ def test_a_dummy_vec_env_of_two_envs_runs_as_one() -> None:
         ({"s_step_history": -1}, "s_step_history"),
         ({"s_step_history": 1.5}, "s_step_history"),
         ({"s_step_history": True}, "s_step_history"),
+        ({"c_step_policy_weight": 1.5}, "c_step_policy_weight"),
+        ({"c_step_policy_weight": -0.1}, "c_step_policy_weight"),
+        ({"c_step_policy_weight": float("nan")}, "c_step_policy_weight"),
     ],
 )
 def test_bad_hyperparameters_are_named(kwargs: dict, name: str) -> None:
