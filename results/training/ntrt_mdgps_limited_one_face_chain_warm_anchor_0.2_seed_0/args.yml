@@ -1,0 +1,22 @@
+algo: mdgps
+conf: null
+device: cpu
+env: SuperBall-v0
+env_kwargs: {}
+eval_freq: 9000
+eval_scenario: null
+eval_seconds: 60.0
+eval_seed: 0
+eval_trials: 5
+hyperparams:
+  c_step_policy_weight: 0.2
+  init_controllers: one_face_chain_controllers.zip
+  segment_delay: 0
+log_folder: logs
+n_timesteps: 67500
+save_freq: 12375
+seed: 0
+threads: 1
+variant: limited_one_face
+vec_env: dummy
+verbose: 1
