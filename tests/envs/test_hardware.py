@@ -80,7 +80,7 @@ def test_hardware_stand_in_rests_at_the_hardwares_pretension():
     assert 90.0 < float(np.mean(eq.tensions)) < 110.0
 
 
-def test_end_cap_mass_is_two_point_masses_at_the_rod_ends():
+def test_end_cap_mass_is_two_point_masses_at_the_rod_ends(make_env):
     """Parallel axes: a cylinder of the rest of the mass plus f*m/2 at each end, L/2 out."""
     from envs.superball.cables import rod_inertia
 
@@ -91,14 +91,10 @@ def test_end_cap_mass_is_two_point_masses_at_the_rod_ends():
     assert caps_t == pytest.approx(0.2 * solid_t + 2 * (0.4 * m) * (length / 2) ** 2)
     assert caps_a == solid_a == pytest.approx(0.5 * m * r**2)
     # the rods in the simulator carry it
-    env = SuperBallEnv(scenario="hardware", **QUIET)
-    try:
-        inertia = pb.getDynamicsInfo(env.robot.body_ids[0], -1,
-                                     physicsClientId=env.world.client)[2]
-        assert inertia == pytest.approx((*rod_inertia(HARDWARE)[:1] * 2,
-                                         rod_inertia(HARDWARE)[1]))
-    finally:
-        env.close()
+    env = make_env(scenario="hardware", **QUIET)
+    inertia = pb.getDynamicsInfo(env.robot.body_ids[0], -1, physicsClientId=env.world.client)[2]
+    transverse, axial = rod_inertia(HARDWARE)
+    assert inertia == pytest.approx((transverse, transverse, axial))
 
 
 def test_end_cap_heavy_rods_tip_more_slowly(make_env):
