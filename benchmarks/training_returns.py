@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_mdgps.zoo.runs import monotone_times
+
 RESULTS = Path(__file__).parent / "results"
 
 
@@ -35,7 +37,10 @@ def episode_returns(folder: Path) -> np.ndarray:
     for path in files:
         with path.open() as fh:
             fh.readline()  # the monitor's JSON header line
-            rows += [(float(r["t"]), float(r["r"])) for r in csv.DictReader(fh)]
+            records = list(csv.DictReader(fh))
+        # a resumed run's file may restart t; its rows are in the order they ended
+        times = monotone_times([float(r["t"]) for r in records])
+        rows += [(t, float(r["r"])) for t, r in zip(times, records, strict=True)]
     rows.sort()
     return np.array([r for _, r in rows])
 

@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from sb3_mdgps.run_folder import TRAINING_KWARGS
 from sb3_mdgps.zoo.config import ConfigError, RunConfig
-from sb3_mdgps.zoo.runs import truncate_monitor
+from sb3_mdgps.zoo.runs import monitor_t_start, truncate_monitor
 
 VEC_ENVS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
 
@@ -25,7 +25,12 @@ VEC_ENVS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVec
 class LateMonitor(Monitor):
     """SB3's Monitor whose CSV file is opened later, by :meth:`open_log`."""
 
-    def open_log(self, filename: str, override_existing: bool = True) -> None:
+    def open_log(self, filename: str, override_existing: bool = True,
+                 t_start: float | None = None) -> None:
+        """Open the CSV (appending unless ``override_existing``); ``t_start`` (a resumed run's
+        header time) keeps each episode's ``t`` counting from the run's first start."""
+        if t_start is not None:
+            self.t_start = float(t_start)
         env_id = self.env.spec.id if self.env.spec is not None else None
         self.results_writer = ResultsWriter(
             filename,
@@ -127,9 +132,11 @@ def open_monitor_logs(
     resume = resume_from is not None
     for rank in range(venv.num_envs):
         path = Path(f"{stem(rank)}.{Monitor.EXT}")
+        t_start = None
         if resume and path.is_file():
             truncate_monitor(path, resume_from // venv.num_envs)
-        venv.env_method("open_log", str(stem(rank)), not resume, indices=[rank])
+            t_start = monitor_t_start(path)
+        venv.env_method("open_log", str(stem(rank)), not resume, t_start, indices=[rank])
 
 
 def agent_env_kwargs(config: RunConfig) -> dict[str, Any]:

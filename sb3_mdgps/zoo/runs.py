@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -34,6 +35,8 @@ __all__ = [
     "find_run",
     "model_file_problem",
     "monitor_episodes",
+    "monitor_t_start",
+    "monotone_times",
     "run_ids",
     "run_paths",
     "truncate_monitor",
@@ -111,16 +114,47 @@ def truncate_monitor(path: Path, env_steps: int) -> int:
     return len(kept)
 
 
+def monitor_t_start(path: Path) -> float | None:
+    """The ``t_start`` (Unix time) in a Monitor CSV's JSON header, None without one."""
+    for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            try:
+                value = json.loads(line[1:]).get("t_start")
+            except (ValueError, AttributeError):
+                return None
+            return None if value is None else float(value)
+        break
+    return None
+
+
+def monotone_times(t: Any) -> np.ndarray:
+    """A Monitor file's episode end times (``t``, in file order), made non-decreasing: a run
+    resumed before its monitors kept their first start restarted ``t`` near 0, so from each
+    drop on the times are shifted by the time reached before it.  Times that never drop are
+    returned unchanged."""
+    t = np.asarray(t, dtype=float)
+    out = t.copy()
+    offset = 0.0
+    for i in range(1, len(t)):
+        if t[i] < t[i - 1]:
+            offset = out[i - 1]
+        out[i] = t[i] + offset
+    return out
+
+
 def monitor_episodes(paths: RunPaths) -> dict[str, np.ndarray]:
     """Episodes of every ``*.monitor.csv`` of a run (without pandas): ``r`` return, ``l``
-    length (steps), ``t`` seconds since that file's Monitor started, ``rank``."""
+    length (steps), ``t`` seconds since that file's Monitor first started (made monotone
+    across resumes, :func:`monotone_times`), ``rank``."""
     rows: dict[str, list[float]] = {"r": [], "l": [], "t": [], "rank": []}
     for path in sorted(paths.root.glob("*.monitor.csv")):
         rank = int(path.name.split(".")[0]) if path.name.split(".")[0].isdigit() else -1
-        for record in _monitor_rows(path)[1]:
-            for key in ("r", "l", "t"):
+        records = _monitor_rows(path)[1]
+        for record in records:
+            for key in ("r", "l"):
                 rows[key].append(float(record[key]))
             rows["rank"].append(rank)
+        rows["t"] += list(monotone_times([float(r["t"]) for r in records]))
     out = {k: np.asarray(v) for k, v in rows.items()}
     out["l"] = out["l"].astype(np.int64)
     return out

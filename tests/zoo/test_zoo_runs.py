@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from sb3_mdgps.zoo.runs import create_run, env_folder_name, find_run, run_ids
+from sb3_mdgps.zoo.runs import (
+    create_run,
+    env_folder_name,
+    find_run,
+    monitor_t_start,
+    monotone_times,
+    run_ids,
+)
 
 
 def test_run_ids_count_up_per_algo_and_env(tmp_path):
@@ -41,3 +49,19 @@ def test_env_folder_names():
     assert env_folder_name("some.module:Roller-v0") == "Roller-v0"
     with pytest.raises(ValueError, match="cannot name a run folder"):
         env_folder_name("ns/Env-v0")
+
+
+def test_monotone_times_shift_each_restart_by_the_time_reached_before_it():
+    # a monitor restarted twice (at 0.5 and 0.2 s): every later time moves up by the last
+    assert np.allclose(monotone_times([1.0, 2.0, 3.0, 0.5, 1.5, 0.2]),
+                       [1.0, 2.0, 3.0, 3.5, 4.5, 4.7])
+    assert list(monotone_times([0.1, 0.1, 2.0])) == [0.1, 0.1, 2.0]
+    assert monotone_times([]).shape == (0,)
+
+
+def test_monitor_t_start_reads_the_json_header(tmp_path):
+    path = tmp_path / "0.monitor.csv"
+    path.write_text('#{"t_start": 1700000000.5, "env_id": "PointMass-v0"}\nr,l,t\n1,2,3\n')
+    assert monitor_t_start(path) == 1700000000.5
+    path.write_text("r,l,t\n1,2,3\n")
+    assert monitor_t_start(path) is None

@@ -132,6 +132,10 @@ def test_sac_resume_continues_from_the_last_checkpoint_with_its_replay_buffer(tm
     # the monitor file was cut back to the checkpoint (the episode that ended at 200 steps
     # is replayed, not listed twice): six 40-step episodes in 240 steps
     assert list(monitor_episodes(paths)["l"]) == [40] * 6
+    # the resumed monitor kept the run's first start: its end times run on, not from 0
+    monitor = next(run.glob("*.monitor.csv"))
+    times = [float(line.split(",")[2]) for line in monitor.read_text().splitlines()[2:]]
+    assert len(times) == 6 and times == sorted(times)
     with pytest.raises(ConfigError, match="is complete"):
         resume(tmp_path, "sac", "PointMass-v0")
 
