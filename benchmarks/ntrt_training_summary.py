@@ -8,10 +8,9 @@ its ``_seed_N``) this prints and writes, over its seeds: the best training evalu
 where it came, the median change between consecutive training evaluations, and each Table I
 scenario's mean distance (per seed, and mean +- std over seeds).
 
-The SAC full-observation runs are the equal-budget benchmark's
-(results/benchmark/runs/sac_seed_N, the same files); they are listed as ``ntrt_sac_full``.
-PPO's are training runs here (``ntrt_ppo_full_seed_N``, read up to the benchmark's budget by
-the benchmark itself).
+The PPO and SAC full-observation runs here (``ntrt_ppo_full_seed_N``,
+``ntrt_sac_full_tuned_seed_N``) are also the equal-budget benchmark's (results/benchmark
+gathers them with ``benchmark --add-runs``; PPO's read up to its budget).
 
     python benchmarks/ntrt_training_summary.py  # writes results/training/ntrt_summary.{md,json}
 """
@@ -27,7 +26,6 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 ROOT = RESULTS / "training"
-BENCHMARK_RUNS = RESULTS / "benchmark" / "runs"
 SCENARIOS = ("normal", "noise_0", "noise_20", "heavy", "end_cap_failure", "uphill")
 
 
@@ -55,10 +53,6 @@ def main() -> None:
     for folder in sorted(ROOT.glob("ntrt_*_seed_*")):
         agent = re.sub(r"_seed_\d+$", "", folder.name)
         agents[agent].append(run_summary(folder))
-    for folder in sorted(BENCHMARK_RUNS.glob("*_seed_*")):
-        algo = re.sub(r"_seed_\d+$", "", folder.name)
-        if algo != "mdgps":  # MDGPS's (and PPO's) benchmark runs are training runs above
-            agents[f"ntrt_{algo}_full"].append(run_summary(folder))
     lines = ["| agent | seeds | best training eval (m, per seed) | median change between "
              "evaluations (m) | " + " | ".join(SCENARIOS) + " |",
              "|---|---|---|---|" + "---:|" * len(SCENARIOS)]

@@ -56,17 +56,27 @@ def test_superball_mdgps_entry_is_the_papers_schedule():
     assert config.n_timesteps == sum(per_iter)
 
 
+def _saved_config(run: str) -> dict:
+    return yaml.safe_load((ROOT / "results" / "training" / run / "config.yml").read_text())
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_untuned_sac_variant_builds_the_committed_benchmark_runs(seed):
-    # the benchmark's and Table I's SAC runs predate the study; their variant must keep
-    # building exactly what they ran, while the env entry holds the study's best trial
-    run = ROOT / "results" / "benchmark" / "runs" / f"sac_seed_{seed}"
-    saved = yaml.safe_load((run / "config.yml").read_text())
+def test_the_sac_entry_builds_the_committed_tuned_runs(seed):
+    # the benchmark's and Table I's SAC full runs ran the study's best trial, the env entry
+    saved = _saved_config(f"ntrt_sac_full_tuned_seed_{seed}")
+    tuned = build_config("sac", "SuperBall-v0", n_timesteps=int(saved["n_timesteps"]))
+    assert yaml.safe_load(yaml.safe_dump(tuned.raw)) == saved
+    assert saved["gamma"] == 0.995
+
+
+def test_the_untuned_sac_variant_builds_the_committed_limited_run():
+    # the SAC limited run predates the study; the untuned variant keeps building what it ran
+    saved = _saved_config("ntrt_sac_limited_seed_0")
     untuned = build_config("sac", "SuperBall-v0", variant="untuned",
+                           env_kwargs={"observation_mode": "limited"},
                            n_timesteps=int(saved["n_timesteps"]))
     assert yaml.safe_load(yaml.safe_dump(untuned.raw)) == saved
-    tuned = build_config("sac", "SuperBall-v0", n_timesteps=int(saved["n_timesteps"]))
-    assert tuned.algo_kwargs["gamma"] == 0.995 and saved["gamma"] == 0.99
+    assert saved["gamma"] == 0.99
 
 
 def _write(tmp_path: Path, data: dict) -> Path:
