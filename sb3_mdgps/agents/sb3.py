@@ -138,7 +138,9 @@ def save_policy_agent(
     if normalises != (normalizer_file is not None):
         raise ValueError("normalizer_file must be given exactly when the agent normalises "
                          f"its observations (it does{'' if normalises else ' not'})")
-    policy = getattr(agent.model, "policy", agent.model)
+    # the policy the model deploys (MDGPS's weight average with policy_averaging)
+    policy = getattr(agent.model, "deployed_policy", None) or getattr(agent.model, "policy",
+                                                                     agent.model)
     alias = _policy_alias(algo, policy)
     path.parent.mkdir(parents=True, exist_ok=True)
     policy.save(str(path.with_suffix(".zip")))

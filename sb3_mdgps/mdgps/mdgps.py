@@ -259,6 +259,12 @@ class MDGPS(BaseAlgorithm):
     :param s_step_history: the S-step also trains on the samples of this many earlier
         iterations, with the targets they had then (:data:`DEFAULT_S_STEP_HISTORY`; 0: the
         current samples only, the paper's code).
+    :param policy_averaging: beta of an exponential average of the global policy's weights
+        over iterations, ``avg = beta * avg + (1 - beta) * theta`` after each iteration's
+        S-step (Polyak averaging; ours). The average is the deployed policy (:meth:`predict`,
+        :attr:`deployed_policy`); sampling, linearisation and the S-step keep using the
+        trained network, so training is unchanged. 0 (default, the paper): the trained
+        network is deployed.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MDGPSPolicy}
@@ -295,6 +301,7 @@ class MDGPS(BaseAlgorithm):
         policy_var_rule: str = "residual",
         min_policy_var: float = DEFAULT_MIN_POLICY_VAR,
         s_step_history: int = DEFAULT_S_STEP_HISTORY,
+        policy_averaging: float = 0.0,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -343,6 +350,9 @@ class MDGPS(BaseAlgorithm):
         if c_step_policy_weight > 1.0:
             raise ValueError("c_step_policy_weight must be in [0, 1], got "
                              f"{c_step_policy_weight!r}")
+        _check_finite("policy_averaging", policy_averaging, 0.0)
+        if policy_averaging >= 1.0:
+            raise ValueError(f"policy_averaging must be in [0, 1), got {policy_averaging!r}")
         if not callable(learning_rate):
             _check_finite("learning_rate", learning_rate, 0.0, strict=True)
         for name, value in (("policy_lr_decay", policy_lr_decay), ("clip_actions", clip_actions),
@@ -386,6 +396,7 @@ class MDGPS(BaseAlgorithm):
         self.max_step_mult = float(max_step_mult)
         self.step_rule = str(step_rule)
         self.c_step_policy_weight = float(c_step_policy_weight)
+        self.policy_averaging = float(policy_averaging)
         self.noise_smoothing = float(noise_smoothing)
         self.policy_train_steps = int(policy_train_steps)
         self.batch_size = int(batch_size)
@@ -410,6 +421,12 @@ class MDGPS(BaseAlgorithm):
         self.policy = self.policy_class(
             self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
         ).to(self.device)
+        # the deployed average (policy_averaging > 0), filled after the first iteration; a
+        # loaded model gets its saved weights into it
+        self.averaged_policy: MDGPSPolicy | None = None
+        if self.policy_averaging > 0.0:
+            self.averaged_policy = self._acting_copy().to(self.device)
+            self.averaged_policy.set_training_mode(False)
         if self._train_state is not None:
             # loaded: keep controllers, priors, step sizes and the RNG as saved
             if self.env is not None:
@@ -518,7 +535,43 @@ class MDGPS(BaseAlgorithm):
         return [*super()._excluded_save_params(), "_init_controllers_source"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        return ["policy", "policy.optimizer"], []
+        averaged = ["averaged_policy"] if self.averaged_policy is not None else []
+        return ["policy", "policy.optimizer", *averaged], []
+
+    # ------------------------------------------------------------------ deployment
+    @property
+    def deployed_policy(self) -> MDGPSPolicy:
+        """The policy :meth:`predict` runs: the weights' exponential average with
+        ``policy_averaging`` > 0 once an iteration has finished, else the trained network."""
+        if self.averaged_policy is not None and self._state.get("averaged_iterations", 0):
+            return self.averaged_policy
+        return self.policy
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's ``predict`` with :attr:`deployed_policy`."""
+        return self.deployed_policy.predict(observation, state, episode_start, deterministic)
+
+    def _update_average(self) -> None:
+        """avg = beta * avg + (1 - beta) * theta over the trained network's parameters and
+        float buffers (the first iteration copies them)."""
+        if self.averaged_policy is None:
+            return
+        first = self._state.get("averaged_iterations", 0) == 0
+        beta = self.policy_averaging
+        averaged = self.averaged_policy.state_dict()
+        with th.no_grad():
+            for name, value in self.policy.state_dict().items():
+                if first or not value.is_floating_point():
+                    averaged[name].copy_(value)
+                else:
+                    averaged[name].mul_(beta).add_(value, alpha=1.0 - beta)
+        self._state["averaged_iterations"] = self._state.get("averaged_iterations", 0) + 1
 
     # ------------------------------------------------------------------ properties
     @property
@@ -723,6 +776,7 @@ class MDGPS(BaseAlgorithm):
         else:
             data, stats = self._fit_and_c_steps(samples)
         loss = self._s_step(data, state["controllers"], remember=True)
+        self._update_average()
         self.last_timings["iteration"] = time.perf_counter() - t0
         self.last_timings["cpu_main"] = time.process_time() - cpu0
         state["iteration"] = k + 1

@@ -208,17 +208,24 @@ def test_ppo_resume_restores_the_normalisation_statistics(tmp_path):
     assert final.obs_rms.count > saved.obs_rms.count  # and training went on updating them
 
 
-def test_exported_mdgps_policy_acts_as_the_model(tmp_path):
+@pytest.mark.parametrize("averaging", [0.0, 0.5])
+def test_exported_mdgps_policy_acts_as_the_model(tmp_path, averaging):
     from sb3_mdgps.agents.sb3 import load_policy_agent
     from sb3_mdgps.zoo.export import export_run_policy
 
-    paths = train(_opts(tmp_path, "mdgps", n_timesteps=120, seed=0,
+    paths = train(_opts(tmp_path, "mdgps", n_timesteps=240, seed=0,
                         hyperparams={"n_samples": 2, "segment_steps": 20, "n_segments": 1,
-                                     "policy_train_steps": 20}))
+                                     "policy_train_steps": 20,
+                                     "policy_averaging": averaging}))
     meta = export_run_policy(tmp_path, "mdgps", "PointMass-v0", tmp_path / "exp" / "pm")
     agent = load_policy_agent(meta)
     model = MDGPS.load(paths.model, device="cpu")
+    # with averaging the deployed policy (the weights' average) is exported, not the trained
+    assert (model.deployed_policy is model.policy) == (averaging == 0.0)
     obs = np.random.default_rng(0).normal(size=(5, *model.observation_space.shape))
     for o in obs.astype(np.float32):
         np.testing.assert_array_equal(agent.predict(o)[0], model.predict(o, deterministic=True)[0])
+    trained = model.policy.predict(obs.astype(np.float32), deterministic=True)[0]
+    deployed = model.predict(obs.astype(np.float32), deterministic=True)[0]
+    assert model.iteration >= 2 and np.allclose(trained, deployed) == (averaging == 0.0)
     assert meta.stat().st_size < 2000 and (tmp_path / "exp" / "pm.zip").stat().st_size < 1e6
