@@ -139,8 +139,9 @@ def save_policy_agent(
         raise ValueError("normalizer_file must be given exactly when the agent normalises "
                          f"its observations (it does{'' if normalises else ' not'})")
     # the policy the model deploys (MDGPS's weight average with policy_averaging)
-    policy = getattr(agent.model, "deployed_policy", None) or getattr(agent.model, "policy",
-                                                                     agent.model)
+    policy = getattr(agent.model, "deployed_policy", None)
+    if policy is None:
+        policy = getattr(agent.model, "policy", agent.model)
     alias = _policy_alias(algo, policy)
     path.parent.mkdir(parents=True, exist_ok=True)
     policy.save(str(path.with_suffix(".zip")))

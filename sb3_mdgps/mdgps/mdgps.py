@@ -461,6 +461,9 @@ class MDGPS(BaseAlgorithm):
             "rng": np.random.default_rng(self.seed),
             # (observations, targets, precisions) of the last s_step_history S-steps
             "s_step_history": [],
+            # S-steps folded into the deployed average (policy_averaging > 0; saves from
+            # before the option lack the key, hence the .get where it is read)
+            "averaged_iterations": 0,
         }
 
     def _venv(self) -> VecEnv:
