@@ -55,15 +55,20 @@ def change_stats(means: np.ndarray) -> dict[str, float]:
     }
 
 
-def run_stats(folder: Path) -> dict[str, float]:
-    """A committed training run's median change between consecutive evaluations."""
-    means = np.load(folder / "evaluations.npz")["results"].mean(axis=1)
+def median_changes(means: np.ndarray) -> dict[str, float]:
+    """Median |difference| of consecutive evaluations, over the whole run and its second half."""
+    means = np.asarray(means, dtype=float)
     half = len(means) // 2
     return {
-        "evaluations": int(len(means)),
         "median_change_m": float(np.median(np.abs(np.diff(means)))),
         "median_change_second_half_m": float(np.median(np.abs(np.diff(means[half:])))),
     }
+
+
+def run_stats(folder: Path) -> dict[str, float]:
+    """A committed training run's median change between consecutive evaluations."""
+    means = np.load(folder / "evaluations.npz")["results"].mean(axis=1)
+    return {"evaluations": int(len(means)), **median_changes(means)}
 
 
 def perturb(module: th.nn.Module, original: list[th.Tensor], eps: float,

@@ -31,10 +31,12 @@ from typing import Any
 import numpy as np
 import torch as th
 import yaml
+from eval_floor import median_changes  # (benchmarks/)
 
 from sb3_mdgps.evaluation.harness import HEADING, EvalScenario, evaluate
 from sb3_mdgps.run_folder.layout import RunPaths
 from sb3_mdgps.zoo.agent import load_run_agent
+from sb3_mdgps.zoo.curves import Curve, steps_to_reach
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The hand-engineered gait's distance on the benchmark protocol's trials (results/benchmark).
@@ -53,12 +55,6 @@ def checkpoints(run: Path) -> list[int]:
     return sorted(steps)
 
 
-def change(means: np.ndarray) -> dict[str, float]:
-    half = len(means) // 2
-    return {"median_change_m": float(np.median(np.abs(np.diff(means)))),
-            "median_change_second_half_m": float(np.median(np.abs(np.diff(means[half:]))))}
-
-
 def first_seconds_distance(result: Any, seconds: float) -> float:
     """Mean distance along the harness's heading after the first ``seconds`` of each trial."""
     out = []
@@ -67,11 +63,6 @@ def first_seconds_distance(result: Any, seconds: float) -> float:
         k = min(int(round(seconds / CONTROL_DT_S)), len(path) - 1)
         out.append(float((path[k, :2] - path[0, :2]) @ HEADING))
     return float(np.mean(out))
-
-
-def first_past(steps: list[int], means: np.ndarray, threshold: float) -> int | None:
-    hit = [s for s, m in zip(steps, means, strict=True) if m > threshold]
-    return hit[0] if hit else None
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -124,11 +115,14 @@ def main(argv: list[str] | None = None) -> None:
                 means_a = np.asarray(means)
                 row = {"steps": at, "means_m": [round(m, 4) for m in means],
                        "first_10s_means_m": [round(m, 4) for m in early],
-                       "first_10s_median_change_m": change(np.asarray(early))[
+                       "first_10s_median_change_m": median_changes(early)[
                            "median_change_m"],
                        "best_m": float(means_a.max()), "best_at": at[int(means_a.argmax())],
                        "final_m": float(means_a[-1]),
-                       "passes_gait_at": first_past(at, means_a, GAIT_M), **change(means_a)}
+                       "passes_gait_at": steps_to_reach(
+                           Curve(name, np.asarray(at), np.zeros(len(at)), means_a[:, None]),
+                           GAIT_M),
+                       **median_changes(means_a)}
                 if beta == 0.0:
                     ref = np.asarray([m for s, m in zip(eval_steps, logged_means, strict=True)
                                       if s in averaged])

@@ -116,15 +116,14 @@ def truncate_monitor(path: Path, env_steps: int) -> int:
 
 def monitor_t_start(path: Path) -> float | None:
     """The ``t_start`` (Unix time) in a Monitor CSV's JSON header, None without one."""
-    for line in path.read_text().splitlines():
-        if line.startswith("#"):
-            try:
-                value = json.loads(line[1:]).get("t_start")
-            except (ValueError, AttributeError):
-                return None
-            return None if value is None else float(value)
-        break
-    return None
+    comments = [line for line in _monitor_rows(path)[0] if line.startswith("#")]
+    if not comments:
+        return None
+    try:
+        value = json.loads(comments[0][1:]).get("t_start")
+    except (ValueError, AttributeError):
+        return None
+    return None if value is None else float(value)
 
 
 def monotone_times(t: Any) -> np.ndarray:
